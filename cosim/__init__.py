@@ -1,0 +1,1 @@
+"""Co-simulation master, FMU builder, ground motions and the command line of the project."""

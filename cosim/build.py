@@ -1,0 +1,137 @@
+"""Build the project's FMUs with pythonfmu and validate them with fmpy.
+
+Each FMU bundles the whole ``fmus`` package (physics + FMI wiring) under a top-level name unique
+to that FMU and to the package's content, ``<model>_<hash>``: FMUs loaded in one host process
+share one Python module cache (DESIGN.md section 5), so two FMUs must never import a helper by
+the same name unless it is the very same code. The FMU script itself is the in-tree
+``fmus/<folder>/<script>`` with its ``fmus.`` imports rewritten to that bundled name.
+
+Options fixed at build time (the number of stories) travel in ``resources/build_options.json``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Optional
+
+import fmus
+
+FMUS_DIR = Path(fmus.__file__).resolve().parent
+DEFAULT_OUT_DIR = Path("build") / "fmus"
+MAX_STORIES = 50
+
+
+@dataclass(frozen=True)
+class FmuSource:
+    """Where an FMU's script lives in the package and what it is called."""
+
+    model_name: str
+    folder: str
+    script: str
+    takes_stories: bool
+
+
+FMU_SOURCES: dict[str, FmuSource] = {
+    "MRDamper": FmuSource("MRDamper", "damper", "mr_damper_fmu.py", False),
+    "ShearFrame": FmuSource("ShearFrame", "structure", "shear_frame_fmu.py", True),
+    "MRController": FmuSource("MRController", "controller", "mr_controller_fmu.py", True),
+}
+
+# pythonfmu model options: our FMUs save/restore state and accept any step size.
+MODEL_OPTIONS = dict(
+    needsExecutionTool=True,
+    canHandleVariableCommunicationStepSize=True,
+    canGetAndSetFMUstate=True,
+    canSerializeFMUstate=True,
+    canBeInstantiatedOnlyOncePerProcess=False,
+)
+
+_FMUS_IMPORT = re.compile(r"^(\s*)(from|import)\s+fmus(\.|\s)", re.MULTILINE)
+
+
+def available_models() -> list[str]:
+    """Models whose script exists in this version of the package."""
+    return [name for name, src in FMU_SOURCES.items() if (FMUS_DIR / src.folder / src.script).is_file()]
+
+
+def package_hash() -> str:
+    """Short hash of every bundled source file: a new version of the code gets a new name."""
+    digest = hashlib.sha256()
+    for path in sorted(FMUS_DIR.rglob("*.py")):
+        digest.update(path.relative_to(FMUS_DIR).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:10]
+
+
+def _check_stories(n_stories) -> int:
+    if isinstance(n_stories, bool) or not isinstance(n_stories, int):
+        raise ValueError(f"stories = {n_stories!r}: must be an integer")
+    if not 2 <= n_stories <= MAX_STORIES:
+        raise ValueError(
+            f"stories = {n_stories}: must be between 2 and {MAX_STORIES} "
+            "(the adaptive controller measures floors 1 and 2)")
+    return n_stories
+
+
+def build_fmu(model_name: str, out_dir: Path | str = DEFAULT_OUT_DIR, n_stories: int = 3) -> Path:
+    """Build one FMU into ``out_dir`` and return its path.
+
+    Args:
+        model_name: one of :data:`FMU_SOURCES` (``MRDamper``, ``ShearFrame``, ``MRController``).
+        out_dir: destination folder (created if missing).
+        n_stories: number of stories, fixed in the FMU (structure and controller only).
+    """
+    from pythonfmu import FmuBuilder  # imported here: only building needs it
+
+    if model_name not in FMU_SOURCES:
+        raise ValueError(f"model = {model_name!r}: must be one of {sorted(FMU_SOURCES)}")
+    src = FMU_SOURCES[model_name]
+    script = FMUS_DIR / src.folder / src.script
+    if not script.is_file():
+        raise ValueError(f"model = {model_name!r}: its script {src.folder}/{src.script} is not in this version")
+    _check_stories(n_stories)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    lib_name = f"{model_name.lower()}_{package_hash()}"
+    with tempfile.TemporaryDirectory(prefix=f"mrcosim_{model_name}_") as tmp:
+        stage = Path(tmp)
+        lib = stage / lib_name
+        shutil.copytree(FMUS_DIR, lib, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*_fmu.py", "*.md"))
+        staged_script = stage / src.script
+        staged_script.write_text(_FMUS_IMPORT.sub(rf"\1\2 {lib_name}\3", script.read_text(encoding="utf-8")),
+                                 encoding="utf-8")
+        options = stage / "build_options.json"
+        options.write_text(json.dumps({"n_stories": n_stories, "bundle": lib_name}), encoding="utf-8")
+        doc_dir = stage / "documentation"
+        doc_dir.mkdir()
+        readme = FMUS_DIR / src.folder / "README.md"
+        if readme.is_file():
+            shutil.copy2(readme, doc_dir / "README.md")
+        fmu = FmuBuilder.build_FMU(
+            staged_script,
+            dest=out_dir / f"{model_name}.fmu",
+            project_files=[lib, options],
+            documentation_folder=doc_dir,
+            **MODEL_OPTIONS,
+        )
+    return Path(fmu)
+
+
+def build_all(out_dir: Path | str = DEFAULT_OUT_DIR, n_stories: int = 3,
+              models: Optional[Iterable[str]] = None) -> list[Path]:
+    """Build every available FMU (or the named ones) into ``out_dir``."""
+    names = list(models) if models is not None else available_models()
+    return [build_fmu(name, out_dir, n_stories) for name in names]
+
+
+def validate(paths: Iterable[Path | str]) -> dict[str, list[str]]:
+    """Run fmpy's validation on each FMU; return the problems per file (empty lists if clean)."""
+    from fmpy.validation import validate_fmu
+
+    return {str(p): list(validate_fmu(str(p))) for p in paths}

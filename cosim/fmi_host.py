@@ -1,0 +1,182 @@
+"""A thin host-side handle on one FMI 2.0 co-simulation FMU instance, on top of fmpy.
+
+It resolves variable names to value references once, collects the FMU's log messages (instead
+of printing them), and re-raises every failed FMI call as :class:`FmuCallError` naming the
+instance, the FMI function, the simulated time and the last messages the FMU logged.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from ctypes import byref
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional, Sequence
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+from fmpy import calloc, free
+
+STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+
+
+class FmuCallError(RuntimeError):
+    """An FMI call returned Discard, Error or Fatal."""
+
+    def __init__(self, instance: str, function: str, time: Optional[float], status: Optional[int],
+                 messages: Sequence[str], detail: str = ""):
+        self.instance, self.function, self.time, self.status = instance, function, time, status
+        self.messages = list(messages)
+        when = f" at t = {time:.6g} s" if time is not None else ""
+        status_txt = f" returned {STATUS_NAMES[status]}" if status is not None and 0 <= status < 6 else " failed"
+        log = ("; FMU log: " + " | ".join(self.messages[-3:])) if self.messages else ""
+        super().__init__(f"{instance}: {function}{when}{status_txt}{(': ' + detail) if detail else ''}{log}")
+
+
+@dataclass(frozen=True)
+class LogMessage:
+    status: int
+    category: str
+    message: str
+
+    def __str__(self):
+        return f"[{STATUS_NAMES[self.status] if 0 <= self.status < 6 else self.status}] {self.message}"
+
+
+class FmuInstance:
+    """One instance of a co-simulation FMU, loaded with fmpy.
+
+    Args:
+        fmu_path: the ``.fmu`` file (or an already extracted folder).
+        instance_name: name of the instance (used in every error message).
+        logging_on: switch the FMU's logging on (pythonfmu forwards no message at all without it;
+            messages are collected in :attr:`messages`, not printed).
+        unzip_dir: an extracted copy to reuse (several instances of one FMU); by default the FMU
+            is extracted into a temporary folder removed by :meth:`free`.
+    """
+
+    def __init__(self, fmu_path, instance_name: str, logging_on: bool = True, unzip_dir=None):
+        self.path = Path(fmu_path)
+        self.name = instance_name
+        self.model_description = read_model_description(str(self.path))
+        self.variables = {v.name: v for v in self.model_description.modelVariables}
+        self._own_unzip = unzip_dir is None and not self.path.is_dir()
+        if self.path.is_dir():
+            self.unzip_dir = str(self.path)
+        elif unzip_dir is not None:
+            self.unzip_dir = str(unzip_dir)
+        else:
+            self.unzip_dir = extract(str(self.path), unzipdir=tempfile.mkdtemp(prefix=f"mrcosim_{instance_name}_"))
+        self.messages: list[LogMessage] = []
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy  # formats the FMU's printf-style messages
+
+            addLoggerProxy(byref(self._callbacks))
+        except Exception:  # pragma: no cover - fmpy without the proxy library
+            pass
+        self.fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self.unzip_dir,
+                             modelIdentifier=self.model_description.coSimulation.modelIdentifier,
+                             instanceName=instance_name)
+        self._instantiated = False
+        self._freed = False
+        self.time: Optional[float] = None
+        self.call("instantiate", lambda: self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on))
+        self._instantiated = True
+
+    # -- logging -------------------------------------------------------------------------------
+    def _on_log(self, component, instance_name, status, category, message):
+        self.messages.append(LogMessage(int(status), (category or b"").decode("utf-8", "replace"),
+                                        (message or b"").decode("utf-8", "replace")))
+
+    def messages_text(self) -> list[str]:
+        return [str(m) for m in self.messages]
+
+    # -- calls ---------------------------------------------------------------------------------
+    def call(self, function: str, fn):
+        """Run an fmpy call; turn any failure into FmuCallError naming instance, call and time."""
+        try:
+            return fn()
+        except FmuCallError:
+            raise
+        except Exception as exc:  # fmpy raises FMICallException (status attribute) or Exception
+            status = getattr(exc, "status", None)
+            raise FmuCallError(self.name, function, self.time, status, self.messages_text(),
+                               "" if status is not None else str(exc)) from exc
+
+    def vrs(self, names: Sequence[str]) -> list[int]:
+        missing = [n for n in names if n not in self.variables]
+        if missing:
+            raise KeyError(f"{self.name}: no variable(s) {missing} in {self.path.name}")
+        return [self.variables[n].valueReference for n in names]
+
+    def setup(self, start_time: float = 0.0, parameters: Optional[dict] = None) -> None:
+        """setupExperiment, set parameters, enter and exit initialisation mode."""
+        self.time = start_time
+        self.call("fmi2SetupExperiment", lambda: self.fmu.setupExperiment(startTime=start_time))
+        self.call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
+        if parameters:
+            self.set(parameters)
+        self.call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
+
+    def set(self, values: dict) -> None:
+        reals = {k: v for k, v in values.items() if self.variables[k].type == "Real"} if values else {}
+        ints = {k: v for k, v in values.items() if self.variables[k].type == "Integer"} if values else {}
+        if reals:
+            vr = self.vrs(list(reals))
+            self.call("fmi2SetReal", lambda: self.fmu.setReal(vr, [float(v) for v in reals.values()]))
+        if ints:
+            vr = self.vrs(list(ints))
+            self.call("fmi2SetInteger", lambda: self.fmu.setInteger(vr, [int(v) for v in ints.values()]))
+
+    def get(self, names: Sequence[str]) -> list:
+        reals = [n for n in names if self.variables[n].type == "Real"]
+        out = {}
+        if reals:
+            vr = self.vrs(reals)
+            out.update(zip(reals, self.call("fmi2GetReal", lambda: self.fmu.getReal(vr))))
+        ints = [n for n in names if self.variables[n].type == "Integer"]
+        if ints:
+            vr = self.vrs(ints)
+            out.update(zip(ints, self.call("fmi2GetInteger", lambda: self.fmu.getInteger(vr))))
+        return [out[n] for n in names]
+
+    def do_step(self, t: float, h: float) -> None:
+        self.time = t
+        self.call("fmi2DoStep", lambda: self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h))
+
+    def output_names(self) -> list[str]:
+        return [v.name for v in self.model_description.modelVariables if v.causality == "output"]
+
+    def free(self) -> None:
+        """Terminate (if it was instantiated) and free the instance; safe to call twice."""
+        if self._freed:
+            return
+        self._freed = True
+        try:
+            if self._instantiated:
+                try:
+                    self.fmu.terminate()
+                except Exception:
+                    pass
+                self.fmu.freeInstance()
+        finally:
+            if self._own_unzip:
+                shutil.rmtree(self.unzip_dir, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.free()
+        return False

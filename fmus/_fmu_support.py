@@ -1,0 +1,317 @@
+"""FMI wiring shared by the project's FMUs: variable tables, units, safe stepping, FMU state.
+
+This module is FMU plumbing, not physics. The builder (``cosim.build``) bundles it, with the
+physics modules, inside every FMU under a package name unique to that FMU (FMUs loaded in one
+host process share one Python module cache, DESIGN.md section 5).
+
+Facts about pythonfmu 0.7.0 this module is built around (DESIGN.md section 5):
+
+* A Python exception escaping any callback (``do_step``, a getter, a setter,
+  ``exit_initialization_mode``) becomes ``fmi2Fatal`` and freeing the instance afterwards can
+  crash the host. So nothing here may raise into pythonfmu: errors are logged and latched, and
+  ``do_step`` returns ``False`` (``fmi2Discard``).
+* ``log()`` passes the message to the host as a printf format: every ``%`` is escaped.
+* pythonfmu writes no units and no output dependencies: :func:`finish_model_description`
+  post-processes the XML that ``Fmi2Slave.to_xml()`` returns, from the same variable table that
+  registers the variables, so each variable is described in exactly one place.
+* FMU state get/set covers registered variables only: the slaves override it to include the
+  hidden physics states (see :class:`Wiring`).
+
+The FMU classes must be declared literally as ``class Name(Fmi2Slave):`` (pythonfmu's loader
+finds the class with a regular expression), so shared behaviour lives in :class:`Wiring`, an
+object each slave owns, rather than in a common base class.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
+
+# SI base-unit exponents of every unit our FMUs use (FMI 2.0 <BaseUnit> attributes).
+UNIT_BASE_EXPONENTS: dict[str, dict[str, int]] = {
+    "1": {},
+    "s": {"s": 1},
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "kg": {"kg": 1},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N/m": {"kg": 1, "s": -2},
+    "N.s/m": {"kg": 1, "s": -1},
+    "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
+    "N/(m.V)": {"m": -2, "s": 1, "A": 1},
+    "N.s/(m.V)": {"m": -2, "s": 2, "A": 1},
+    "N/(m.s)": {"kg": 1, "s": -3},
+    "N/(m.s.V)": {"m": -2, "A": 1},
+    "m.V": {"kg": 1, "m": 3, "s": -3, "A": -1},
+    "m.V/s": {"kg": 1, "m": 3, "s": -4, "A": -1},
+    "1/m": {"m": -1},
+    "1/m2": {"m": -2},
+    "1/s": {"s": -1},
+    "rad/s": {"rad": 1, "s": -1},
+    "1/(N.s)": {"kg": -1, "m": -1, "s": 1},
+    "m/(N.s)": {"kg": -1, "s": 1},
+    "m2/(N.s2)": {"kg": -1, "m": 1},
+    "m2/(N2.s3)": {"kg": -2, "s": 1},
+    "N2": {"kg": 2, "m": 2, "s": -4},
+}
+
+_CAUSALITY = {
+    "input": Fmi2Causality.input,
+    "output": Fmi2Causality.output,
+    "parameter": Fmi2Causality.parameter,
+    "local": Fmi2Causality.local,
+}
+
+
+@dataclass(frozen=True)
+class VarSpec:
+    """One FMU variable, described once: registration, units and dependencies derive from it.
+
+    Attributes:
+        name: FMI variable name (structured convention, e.g. ``displacement[1]``).
+        causality: ``"input"``, ``"output"``, ``"parameter"`` or ``"local"``.
+        unit: key of :data:`UNIT_BASE_EXPONENTS` (``"1"`` for dimensionless). FMI 2.0 has no
+            unit on Integer variables: for those the unit is stated in the description only.
+        description: what the variable is, for the tool's user.
+        start: start value (parameters: the default; inputs: the value before the host sets one).
+        type: ``"Real"`` or ``"Integer"``.
+        depends_on: outputs only: names of the inputs with direct feedthrough to this output;
+            ``()`` means none (the output is a function of the FMU's states).
+    """
+
+    name: str
+    causality: str
+    unit: str
+    description: str
+    start: float = 0.0
+    type: str = "Real"
+    depends_on: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if self.causality not in _CAUSALITY:
+            raise ValueError(f"{self.name}: causality {self.causality!r} is not one of {sorted(_CAUSALITY)}")
+        if self.unit not in UNIT_BASE_EXPONENTS:
+            raise ValueError(f"{self.name}: unit {self.unit!r} is not in UNIT_BASE_EXPONENTS")
+        if self.type not in ("Real", "Integer"):
+            raise ValueError(f"{self.name}: type {self.type!r} must be 'Real' or 'Integer'")
+        if self.depends_on and self.causality != "output":
+            raise ValueError(f"{self.name}: only outputs have dependencies")
+
+    @property
+    def variability(self) -> Fmi2Variability:
+        if self.causality == "parameter":
+            return Fmi2Variability.fixed
+        return Fmi2Variability.discrete if self.type == "Integer" else Fmi2Variability.continuous
+
+
+def escape_log(msg: str) -> str:
+    """Escape a message for pythonfmu's logger, which uses it as a printf format."""
+    return str(msg).replace("%", "%%")
+
+
+def read_build_options(resources: Optional[str]) -> dict:
+    """Options fixed when the FMU was built (e.g. the number of stories), from resources/."""
+    if resources:
+        path = Path(resources) / "build_options.json"
+        if path.is_file():
+            return json.loads(path.read_text(encoding="utf-8"))
+    return {}
+
+
+def finite(value) -> bool:
+    """True for a finite real number (bool and int included)."""
+    try:
+        return math.isfinite(value)
+    except TypeError:
+        return False
+
+
+class Wiring:
+    """Variable table, value storage and error handling of one FMU instance.
+
+    Values live in the list :attr:`values`, indexed like the table (index == value reference).
+    Setters store what the host gives (never raise); inputs are checked in :meth:`check_inputs`
+    at the next ``do_step``. Setting a fixed parameter after initialisation is an illegal call:
+    it is logged as an error and ignored.
+    """
+
+    def __init__(self, slave, specs: Sequence[VarSpec], getters: Optional[dict[str, Callable[[], float]]] = None):
+        self.slave = slave
+        self.specs = tuple(specs)
+        self.index = {spec.name: i for i, spec in enumerate(self.specs)}
+        if len(self.index) != len(self.specs):
+            raise ValueError("duplicate variable names in the FMU table")
+        self.values: list = [int(s.start) if s.type == "Integer" else float(s.start) for s in self.specs]
+        self.initialized = False
+        #: set by every input setter; FMUs with direct feedthrough recompute outputs lazily
+        self.inputs_changed = True
+        self.error: Optional[str] = None  # latched error: every do_step discards while set
+        getters = dict(getters or {})
+        for i, spec in enumerate(self.specs):
+            cls = Real if spec.type == "Real" else Integer
+            getter = getters.pop(spec.name, None) or self._plain_getter(i)
+            setter = None
+            if spec.causality == "input":
+                setter = self._input_setter(i)
+            elif spec.causality == "parameter":
+                setter = self._parameter_setter(i)
+            kwargs = dict(
+                causality=_CAUSALITY[spec.causality],
+                variability=spec.variability,
+                description=spec.description,
+                getter=getter,
+                setter=setter,
+            )
+            if spec.causality in ("output", "parameter", "local"):
+                kwargs["initial"] = Fmi2Initial.exact
+            slave.register_variable(cls(spec.name, **kwargs), nested=False)
+        if getters:
+            raise ValueError(f"getters for unknown variables: {sorted(getters)}")
+
+    # -- storage -----------------------------------------------------------------------------
+    def _plain_getter(self, i):
+        values = self.values
+        return lambda: values[i]
+
+    def _input_setter(self, i):
+        values = self.values
+
+        def set_input(value):
+            values[i] = value
+            self.inputs_changed = True
+
+        return set_input
+
+    def _parameter_setter(self, i):
+        values = self.values
+        spec = self.specs[i]
+
+        def set_parameter(value):
+            if self.initialized:
+                self.log_error(
+                    f"{spec.name} = {value!r}: fixed parameter, cannot be set after initialisation "
+                    f"(value ignored, {spec.name} stays {values[i]!r})")
+                return
+            values[i] = value
+
+        return set_parameter
+
+    def get(self, name: str):
+        return self.values[self.index[name]]
+
+    def set(self, name: str, value) -> None:
+        self.values[self.index[name]] = value
+
+    def indices(self, names: Sequence[str]) -> list[int]:
+        return [self.index[n] for n in names]
+
+    # -- logging and errors ---------------------------------------------------------------------
+    def log(self, msg: str, status: Fmi2Status = Fmi2Status.ok) -> None:
+        try:
+            self.slave.log(escape_log(msg), status)
+        except Exception:  # logging must never take the host down
+            pass
+
+    def log_error(self, msg: str) -> None:
+        self.log(msg, Fmi2Status.error)
+
+    def discard(self, msg: str) -> bool:
+        """Log why a step is rejected and return False (pythonfmu maps it to fmi2Discard)."""
+        self.log(msg, Fmi2Status.discard)
+        return False
+
+    def latch(self, msg: str) -> None:
+        """Record an error that makes every following step discard (e.g. invalid parameters)."""
+        self.error = msg
+        self.log_error(msg)
+
+    def check_inputs(self, input_indices: Sequence[int]) -> Optional[str]:
+        """Return a message naming the first non-finite input, or None."""
+        values, specs = self.values, self.specs
+        for i in input_indices:
+            v = values[i]
+            if not finite(v):
+                return (f"input {specs[i].name} = {v!r} {specs[i].unit}: must be finite "
+                        f"(step rejected, state unchanged)")
+        return None
+
+    def check_step_size(self, step_size: float) -> Optional[str]:
+        if not (finite(step_size) and step_size > 0.0):
+            return f"communication step size = {step_size!r} s: must be finite and > 0 (step rejected)"
+        return None
+
+    def guarded(self, what: str, fn: Callable[[], Optional[bool]]) -> bool:
+        """Run ``fn`` catching everything: an exception is logged (traceback included) and
+        turned into False, so it never reaches pythonfmu (where it would become fmi2Fatal)."""
+        try:
+            result = fn()
+            return True if result is None else bool(result)
+        except ValueError as exc:  # our physics' way of naming a bad value: no traceback needed
+            self.log_error(f"{what} failed: {exc}")
+            return False
+        except Exception as exc:  # noqa: BLE001 - the host must survive any failure
+            self.log_error(f"{what} failed: {type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}")
+            return False
+
+    # -- FMU state -------------------------------------------------------------------------------
+    def get_state(self, hidden: Sequence) -> dict:
+        return {"values": list(self.values), "hidden": list(hidden), "initialized": self.initialized,
+                "error": self.error}
+
+    def set_state(self, state: dict) -> list:
+        self.values[:] = list(state["values"])
+        self.initialized = bool(state["initialized"])
+        self.error = state["error"]
+        self.inputs_changed = True
+        return list(state["hidden"])
+
+
+def finish_model_description(root: Element, specs: Sequence[VarSpec], step_size_s: float = 1e-3) -> Element:
+    """Add what pythonfmu 0.7.0 leaves out of modelDescription.xml: UnitDefinitions, a unit on
+    every Real variable, output dependencies, and a default experiment step size.
+
+    The element order follows the FMI 2.0 schema (UnitDefinitions right after CoSimulation).
+    """
+    by_name = {s.name: s for s in specs}
+    used_units = sorted({s.unit for s in specs if s.type == "Real"})
+    unit_defs = Element("UnitDefinitions")
+    for unit in used_units:
+        u = SubElement(unit_defs, "Unit", {"name": unit})
+        SubElement(u, "BaseUnit", {k: str(v) for k, v in UNIT_BASE_EXPONENTS[unit].items()})
+    children = list(root)
+    cs_pos = next(i for i, c in enumerate(children) if c.tag == "CoSimulation")
+    root.insert(cs_pos + 1, unit_defs)
+
+    model_variables = root.find("ModelVariables")
+    index_of = {}
+    for i, sv in enumerate(model_variables.findall("ScalarVariable")):
+        name = sv.get("name")
+        index_of[name] = i + 1
+        spec = by_name[name]
+        if spec.type == "Real":
+            sv.find("Real").set("unit", spec.unit)
+
+    outputs = root.find("ModelStructure/Outputs")
+    if outputs is not None:
+        for unknown in outputs.findall("Unknown"):
+            idx = int(unknown.get("index"))
+            spec = specs[idx - 1]
+            deps = [str(index_of[d]) for d in spec.depends_on]
+            unknown.set("dependencies", " ".join(deps))
+            if deps:
+                unknown.set("dependenciesKind", " ".join("dependent" for _ in deps))
+
+    if root.find("DefaultExperiment") is None:
+        default = Element("DefaultExperiment", {"startTime": "0.0", "stepSize": repr(step_size_s)})
+        model_variables_pos = list(root).index(model_variables)
+        root.insert(model_variables_pos, default)
+    return root
