@@ -50,6 +50,28 @@ class LogMessage:
         return f"[{STATUS_NAMES[self.status] if 0 <= self.status < 6 else self.status}] {self.message}"
 
 
+def release_pythonfmu_state(dll) -> None:
+    """Work around a use-after-free at process exit in pythonfmu 0.7.0's export library.
+
+    The library keeps its Python bookkeeping in a static ``std::shared_ptr`` that is destroyed
+    by an exit handler, then assigned again by the library's ``__attribute__((destructor))``
+    (which at process exit runs after the exit handlers, the library never being unloaded:
+    it has STB_GNU_UNIQUE symbols, so ``dlclose`` keeps it): freed memory is written and the
+    host aborts at exit with "corrupted double-linked list" or similar, at random. Calling the
+    library's own ``finalizePythonInterpreter()`` once its instances are freed empties that
+    pointer while everything is alive, so both later calls see an empty pointer. Harmless if
+    other instances of the same library are still alive (each holds its own reference) and for
+    FMUs that do not export the function.
+    """
+    try:
+        fn = dll.finalizePythonInterpreter
+    except AttributeError:
+        return
+    fn.restype = None
+    fn.argtypes = []
+    fn()
+
+
 class FmuInstance:
     """One instance of a co-simulation FMU, loaded with fmpy.
 
@@ -169,7 +191,9 @@ class FmuInstance:
                     self.fmu.terminate()
                 except Exception:
                     pass
-                self.fmu.freeInstance()
+                self.fmu.fmi2FreeInstance(self.fmu.component)
+                release_pythonfmu_state(self.fmu.dll)
+                self.fmu.freeLibrary()
         finally:
             if self._own_unzip:
                 shutil.rmtree(self.unzip_dir, ignore_errors=True)

@@ -237,7 +237,7 @@ class GroundMotion:
                 f"accel_m_per_s2 with shape {accel.shape}: must be 1-D with at least 2 samples")
         if not np.all(np.isfinite(accel)):
             k = int(np.flatnonzero(~np.isfinite(accel))[0])
-            raise ValueError(f"accel_m_per_s2[{k}] = {accel[k]!r} m/s^2: must be finite")
+            raise ValueError(f"accel_m_per_s2[{k}] = {float(accel[k])!r} m/s^2: must be finite")
         accel.setflags(write=False)
         object.__setattr__(self, "dt_s", dt)
         object.__setattr__(self, "accel_m_per_s2", accel)

@@ -1,0 +1,164 @@
+"""Checks every built FMU must pass, generated from its model description.
+
+A new FMU or a new variable is covered automatically: inputs, parameters and outputs are read
+from modelDescription.xml, not listed here.
+"""
+
+import math
+import zipfile
+
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from cosim.fmi_host import FmuCallError, FmuInstance
+
+MODELS = ["MRDamper", "ShearFrame", "MRController"]
+
+# A plausible, smooth input signal per unit (amplitude, frequency): any value the FMU must accept.
+SIGNALS = {"m": (2e-3, 2.0), "m/s": (2e-2, 2.0), "m/s2": (1.0, 3.0), "N": (200.0, 1.5), "V": (1.0, 1.0)}
+
+
+def model_path(fmu_paths, name):
+    if name not in fmu_paths:
+        pytest.skip(f"{name}.fmu is not built by this version")
+    return fmu_paths[name]
+
+
+def inputs_of(md):
+    return [v for v in md.modelVariables if v.causality == "input"]
+
+
+def drive(fmu, md, k, h):
+    values = {}
+    for v in inputs_of(md):
+        amp, freq = SIGNALS[v.unit]
+        offset = amp if v.unit == "V" else 0.0
+        values[v.name] = offset + amp * math.sin(2 * math.pi * freq * k * h + 0.1 * len(v.name))
+    fmu.set(values)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_validates_with_zero_problems(fmu_paths, name):
+    assert validate_fmu(str(model_path(fmu_paths, name))) == []
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_every_variable_has_description_and_si_unit(fmu_paths, name):
+    md = read_model_description(str(model_path(fmu_paths, name)))
+    defined = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        assert v.description, f"{v.name} has no description"
+        if v.type == "Real":
+            assert v.unit in defined, f"{v.name}: unit {v.unit!r} not in UnitDefinitions"
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_outputs_declare_dependencies(fmu_paths, name):
+    md = read_model_description(str(model_path(fmu_paths, name)))
+    inputs = {v.name for v in inputs_of(md)}
+    for unknown in md.outputs:
+        assert unknown.dependencies is not None
+        assert {d.name for d in unknown.dependencies} <= inputs
+
+
+def test_bundled_module_names_unique_across_fmus(fmu_paths):
+    """FMUs in one process share one module cache: apart from pythonfmu itself (the same
+    files, bundled by pythonfmu's builder into every FMU), no two FMUs may bundle a top-level
+    Python module or package of the same name."""
+    seen = {}
+    for name, path in fmu_paths.items():
+        with zipfile.ZipFile(path) as zf:
+            tops = {n.split("/")[1].removesuffix(".py") for n in zf.namelist()
+                    if n.startswith("resources/") and n.count("/") >= 1 and (n.endswith(".py") or n.count("/") >= 2)}
+        tops.discard("pythonfmu")
+        for top in tops:
+            assert top not in seen, f"{top} bundled by both {seen[top]} and {name}"
+            seen[top] = name
+    assert len(seen) >= 2 * len(fmu_paths)  # each FMU: its script and its package
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_non_finite_input_discards_with_message_and_host_survives(fmu_paths, name):
+    """Every input, NaN and +-Inf: fmi2Discard, a message naming the input, its value and the
+    rule, the state unchanged (the run continues exactly like a run that never saw the bad
+    value), and the instance can be freed."""
+    path = model_path(fmu_paths, name)
+    md = read_model_description(str(path))
+    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    h = 1e-3
+    with FmuInstance(path, "reference") as ref:
+        ref.setup()
+        for k in range(3):
+            drive(ref, md, k, h)
+            ref.do_step(k * h, h)
+        expected = ref.get(outputs)
+    for var in inputs_of(md):
+        for bad in (math.nan, math.inf, -math.inf):
+            with FmuInstance(path, "dut") as fmu:
+                fmu.setup()
+                for k in range(2):
+                    drive(fmu, md, k, h)
+                    fmu.do_step(k * h, h)
+                fmu.set({var.name: bad})
+                with pytest.raises(FmuCallError) as err:
+                    fmu.do_step(2 * h, h)
+                assert err.value.status == 2, f"{var.name} = {bad}: not a discard"
+                text = err.value.messages[-1]
+                assert var.name in text and repr(bad) in text and "finite" in text
+                drive(fmu, md, 2, h)
+                fmu.do_step(2 * h, h)
+                assert fmu.get(outputs) == expected, f"{var.name} = {bad} changed the state"
+
+
+@pytest.mark.parametrize("name", MODELS)
+@pytest.mark.parametrize("h", [0.0, -1e-3, math.nan, math.inf])
+def test_bad_step_size_discards(fmu_paths, name, h):
+    with FmuInstance(model_path(fmu_paths, name), "dut") as fmu:
+        fmu.setup()
+        with pytest.raises(FmuCallError) as err:
+            fmu.do_step(0.0, h)
+        assert err.value.status == 2 and "step size" in err.value.messages[-1]
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_rollback_reproduces_steps_bit_for_bit(fmu_paths, name):
+    """getFMUstate / setFMUstate include the hidden physics states: replaying 30 steps after a
+    rollback gives the very same outputs (==, not approximately)."""
+    path = model_path(fmu_paths, name)
+    md = read_model_description(str(path))
+    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    h = 1e-3
+    with FmuInstance(path, "dut") as fmu:
+        fmu.setup()
+        for k in range(300):
+            drive(fmu, md, k, h)
+            fmu.do_step(k * h, h)
+        state = fmu.fmu.getFMUstate()
+        runs = []
+        try:
+            for _ in range(2):
+                fmu.fmu.setFMUstate(state)
+                run = []
+                for k in range(300, 330):
+                    drive(fmu, md, k, h)
+                    run.append(fmu.get(outputs))
+                    fmu.do_step(k * h, h)
+                    run.append(fmu.get(outputs))
+                runs.append(run)
+        finally:
+            fmu.fmu.freeFMUstate(state)
+    assert runs[0] == runs[1]
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_fixed_parameter_after_initialisation_is_ignored_and_logged(fmu_paths, name):
+    path = model_path(fmu_paths, name)
+    md = read_model_description(str(path))
+    param = next(v for v in md.modelVariables if v.causality == "parameter" and v.type == "Real")
+    with FmuInstance(path, "dut") as fmu:
+        fmu.setup()
+        before = fmu.get([param.name])
+        fmu.set({param.name: 2.0 * before[0] + 1.0})
+        assert fmu.get([param.name]) == before
+        assert any(param.name in m and "fixed parameter" in m for m in fmu.messages_text())

@@ -1,0 +1,41 @@
+"""Regression test for the pythonfmu 0.7.0 use-after-free at process exit (see
+``cosim.fmi_host.release_pythonfmu_state``): valgrind sees it deterministically."""
+
+import shutil
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+SCRIPT = textwrap.dedent("""
+    import sys
+    from cosim import fmi_host
+    if sys.argv[2] == "without":
+        fmi_host.release_pythonfmu_state = lambda dll: None   # the negative control
+    with fmi_host.FmuInstance(sys.argv[1], "damper") as fmu:
+        fmu.setup()
+        for k in range(20):
+            fmu.set({"displacement": 0.0, "velocity": 0.01, "voltage": 1.0})
+            fmu.get(["force"])
+            fmu.do_step(k * 1e-3, 1e-3)
+""")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
+def test_no_use_after_free_at_exit(fmu_paths, tmp_path):
+    script = tmp_path / "host.py"
+    script.write_text(SCRIPT)
+
+    def invalid_accesses(mode):
+        run = subprocess.run(["valgrind", "--error-exitcode=0", sys.executable, str(script),
+                              str(fmu_paths["MRDamper"]), mode], capture_output=True, text=True, timeout=600)
+        # only the reports that name the library's exit path count (the dynamic loader's
+        # own reads of rpath strings are a known valgrind false positive)
+        return run.stderr.count("finalizePythonInterpreter"), run.returncode
+
+    with_fix, rc = invalid_accesses("with")
+    assert rc == 0 and with_fix == 0
+    without_fix, _ = invalid_accesses("without")
+    assert without_fix > 0  # the bug is real: without the workaround valgrind reports it
