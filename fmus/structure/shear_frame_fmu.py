@@ -15,14 +15,9 @@ DEFAULT_STEP_S = 1e-3
 
 def variable_table(n_stories: int) -> list:
     """The FMU's variables, in value-reference order (the one place each is described)."""
-    if n_stories == 3:
-        defaults = sfm.dyke1996_params()
-        source = "Dyke et al. (1996) 3-story model"
-    else:  # uniform frame with the Dyke model's upper-story values
-        defaults = sfm.uniform_params(n_stories, sfm.dyke1996_params().masses_kg[1],
-                                      sfm.dyke1996_params().stiffnesses_N_per_m[1],
-                                      sfm.dyke1996_params().damping_N_s_per_m[1])
-        source = "uniform frame with the Dyke et al. (1996) upper-story values"
+    defaults = sfm.default_params(n_stories)
+    source = ("Dyke et al. (1996) 3-story model" if n_stories == 3
+              else "uniform frame with the Dyke et al. (1996) upper-story values")
     V = fmi.VarSpec
     floors = range(1, n_stories + 1)
     table = [

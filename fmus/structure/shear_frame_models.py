@@ -155,6 +155,15 @@ def dyke1996_params() -> ShearFrameParams:
     )
 
 
+def default_params(n_stories: int = 3) -> ShearFrameParams:
+    """The default structure of the FMUs for ``n_stories``: the Dyke et al. (1996) model for 3,
+    otherwise a uniform frame with its upper-story values (98.3 kg, 6.84e5 N/m, 50 N s/m)."""
+    if n_stories == 3:
+        return dyke1996_params()
+    d = dyke1996_params()
+    return uniform_params(n_stories, d.masses_kg[1], d.stiffnesses_N_per_m[1], d.damping_N_s_per_m[1])
+
+
 def dyke1996_published_matrices() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """M [kg], C [N s/m], K [N/m] of Dyke et al. (1996) exactly as commonly reproduced.
 
