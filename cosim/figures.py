@@ -1,0 +1,423 @@
+"""PNG figures for ``mr-cosim compare`` and ``mr-cosim hysteresis``.
+
+Each function draws one figure from plain numpy arrays (or :func:`cosim.metrics.summary`
+dicts), writes it as a PNG and returns its path:
+
+* :func:`fig5_bars`: the paper's Fig. 5, peak and RMS absolute acceleration per floor, one bar
+  per strategy;
+* :func:`time_histories`: a (T, N) history per strategy, one subplot per floor, strategies
+  overlaid;
+* :func:`parameter_convergence`: the paper's Fig. 4, each adaptive estimate normalised by its
+  true (or initial) value over time;
+* :func:`force_velocity_loops`: the paper's Fig. 3, measured force-velocity loops beside the
+  loops predicted by the identified model.
+
+Why no pyplot: the figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas
+(:class:`~matplotlib.backends.backend_agg.FigureCanvasAgg`) directly, the way matplotlib
+recommends for servers and libraries. That needs no display, never changes the backend of the
+caller's process (``matplotlib.use`` would, e.g. in a notebook) and leaves no figure in pyplot's
+registry to leak memory.
+
+The pixel size of every PNG is exactly ``figsize * dpi`` (constrained layout keeps legends and
+labels inside the canvas, instead of ``bbox_inches="tight"``, which would change the size).
+Legends sit outside the data, right of the panels. Bad input (empty dicts, mismatched shapes,
+non-finite values, a path not ending in ``.png``) raises ValueError naming the argument.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import os
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+__all__ = [
+    "DPI",
+    "FIG5_SIZE_IN",
+    "LOOPS_SIZE_IN",
+    "CONVERGENCE_SIZE_IN",
+    "time_histories_size_in",
+    "fig5_bars",
+    "time_histories",
+    "parameter_convergence",
+    "force_velocity_loops",
+]
+
+DPI = 100
+"""Default resolution [dots per inch]: 100 keeps the default figures near 1000-1200 px wide,
+readable on screen and in a report without resampling."""
+
+FIG5_SIZE_IN = (11.0, 4.5)
+"""Default size of :func:`fig5_bars` [in] (two panels side by side, legend at the right)."""
+
+LOOPS_SIZE_IN = (12.0, 4.8)
+"""Default size of :func:`force_velocity_loops` with two panels [in]; one panel: 7.2 x 4.8."""
+
+CONVERGENCE_SIZE_IN = (10.0, 3.2)
+"""Default size of :func:`parameter_convergence` [in] *per panel row* (width, row height)."""
+
+
+def time_histories_size_in(n_floors: int) -> tuple[float, float]:
+    """Default size of :func:`time_histories` [in]: 10 wide, 1 + 2 per floor high."""
+    return (10.0, 1.0 + 2.0 * n_floors)
+
+
+# ---------------------------------------------------------------------------------------------
+# Helpers
+# ---------------------------------------------------------------------------------------------
+
+
+def _check_path(path) -> Path:
+    p = Path(os.fspath(path))
+    if p.suffix.lower() != ".png":
+        raise ValueError(f"path = {os.fspath(path)!r}: must end in .png (the figures are PNG)")
+    return p
+
+
+def _new_figure(figsize, dpi):
+    w, h = (float(v) for v in figsize)
+    if not (math.isfinite(w) and math.isfinite(h) and w > 0 and h > 0):
+        raise ValueError(f"figsize = {figsize!r} in: both must be finite and > 0")
+    if isinstance(dpi, bool) or not (isinstance(dpi, numbers.Real) and math.isfinite(dpi)
+                                     and dpi > 0):
+        raise ValueError(f"dpi = {dpi!r}: must be finite and > 0")
+    fig = Figure(figsize=(w, h), dpi=dpi, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, format="png", dpi=fig.dpi)
+    return path
+
+
+def _array(name, value, ndim, length=None):
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: must be an array of numbers") from None
+    if ndim == 2 and arr.ndim == 1:
+        arr = arr[:, None]  # one floor given as (T,)
+    if arr.ndim != ndim or arr.shape[0] < 1:
+        want = "(T,)" if ndim == 1 else "(T, N)"
+        raise ValueError(f"{name} has shape {arr.shape}: must be {want}")
+    if length is not None and arr.shape[0] != length:
+        raise ValueError(f"{name} has {arr.shape[0]} samples: must have {length}, one per time")
+    if not np.isfinite(arr).all():
+        k = int(np.argwhere(~np.isfinite(arr))[0][0])
+        raise ValueError(f"{name} has a non-finite value at sample {k}: must be finite")
+    return arr
+
+
+def _nonempty(name, mapping):
+    if not isinstance(mapping, Mapping) or len(mapping) == 0:
+        raise ValueError(f"{name}: must be a non-empty dict, got {mapping!r}")
+
+
+def _outside_legend(fig, handles=None, labels=None):
+    if handles is None:
+        handles, labels = [], []
+        seen = set()
+        for ax in fig.axes:
+            for h, lab in zip(*ax.get_legend_handles_labels()):
+                if lab not in seen:
+                    seen.add(lab)
+                    handles.append(h)
+                    labels.append(lab)
+    if handles:
+        fig.legend(handles, labels, loc="outside right upper", frameon=False)
+
+
+# ---------------------------------------------------------------------------------------------
+# Fig. 5: peak and RMS floor acceleration per strategy
+# ---------------------------------------------------------------------------------------------
+
+
+def fig5_bars(results: Mapping[str, Mapping], path, title: str, *, figsize=None,
+              dpi=DPI) -> Path:
+    """Grouped bars of peak and RMS absolute floor acceleration (the paper's Fig. 5).
+
+    Parameters
+    ----------
+    results : dict strategy name -> :func:`cosim.metrics.summary` dict
+        Each needs ``peak_abs_accel_m_per_s2`` and ``rms_abs_accel_m_per_s2`` (N floats each,
+        floor 1 first), the same N for all. Bars appear in the dict's order.
+    path : str or Path
+        The PNG to write (``.png``); parent folders are created.
+    title : str
+        Figure title, e.g. ``"El Centro 1940 NS, time-scaled 1/5"``.
+    figsize, dpi
+        Size [in] (default :data:`FIG5_SIZE_IN`) and resolution; the PNG is figsize * dpi px.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path = _check_path(path)
+    _nonempty("results", results)
+    keys = (("peak_abs_accel_m_per_s2", "peak absolute acceleration [m/s²]", "peak"),
+            ("rms_abs_accel_m_per_s2", "RMS absolute acceleration [m/s²]", "RMS"))
+    values = {}
+    n_floors = None
+    for name, summ in results.items():
+        for key, _, _ in keys:
+            if not isinstance(summ, Mapping) or key not in summ:
+                raise ValueError(f"results[{name!r}] has no {key!r}: pass cosim.metrics.summary()")
+            arr = _array(f"results[{name!r}][{key!r}]", summ[key], 1)
+            if n_floors is None:
+                n_floors = arr.shape[0]
+            elif arr.shape[0] != n_floors:
+                raise ValueError(f"results[{name!r}][{key!r}] has {arr.shape[0]} floors: "
+                                 f"must have {n_floors}, as the first strategy")
+            values[name, key] = arr
+
+    fig = _new_figure(figsize or FIG5_SIZE_IN, dpi)
+    axes = fig.subplots(1, 2)
+    names = list(results)
+    n_s = len(names)
+    width = 0.8 / n_s
+    floors = np.arange(1, n_floors + 1)
+    colors = _strategy_colors(names)
+    for ax, (key, ylabel, label) in zip(axes, keys):
+        for j, name in enumerate(names):
+            offset = (j - (n_s - 1) / 2) * width
+            ax.bar(floors + offset, values[name, key], width=width, label=name,
+                   color=colors[name], edgecolor="black", linewidth=0.5, zorder=3)
+        ax.set_xticks(floors, [f"{i}" for i in floors])
+        ax.set_xlabel("floor")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{label} absolute floor acceleration")
+        ax.grid(axis="y", alpha=0.4, zorder=0)
+        ax.set_axisbelow(True)
+    if title:
+        fig.suptitle(title)
+    _outside_legend(fig)
+    return _save(fig, path)
+
+
+def _strategy_colors(names):
+    """One colour per strategy, stable across the figures of one call (tab10 cycle)."""
+    from matplotlib import colormaps
+
+    cmap = colormaps["tab10"]
+    return {name: cmap(i % 10) for i, name in enumerate(names)}
+
+
+# ---------------------------------------------------------------------------------------------
+# Time histories per floor
+# ---------------------------------------------------------------------------------------------
+
+
+def time_histories(times, series: Mapping[str, np.ndarray], path, title: str, ylabel: str, *,
+                   figsize=None, dpi=DPI) -> Path:
+    """One subplot per floor (top floor at the top), the strategies overlaid.
+
+    Parameters
+    ----------
+    times : (T,) array [s], or dict strategy name -> (T_s,) array
+        One time grid for every strategy, or one per strategy (same keys as ``series``).
+    series : dict strategy name -> (T, N) array
+        E.g. absolute floor accelerations [m/s^2], column i-1 = floor i. A (T,) array counts as
+        one floor. Lines appear in the dict's order (the first drawn underneath).
+    path, title
+        The PNG to write (``.png``) and the figure title.
+    ylabel : str
+        Label of every y axis, with its unit, e.g. ``"absolute acceleration [m/s²]"``.
+    figsize, dpi
+        Size [in] (default :func:`time_histories_size_in`) and resolution.
+    """
+    path = _check_path(path)
+    _nonempty("series", series)
+    per_strategy_time = isinstance(times, Mapping)
+    data = {}
+    n_floors = None
+    for name, values in series.items():
+        if per_strategy_time:
+            if name not in times:
+                raise ValueError(f"times has no entry for series[{name!r}]")
+            t = _array(f"times[{name!r}]", times[name], 1)
+        else:
+            t = _array("times", times, 1)
+        y = _array(f"series[{name!r}]", values, 2, length=t.shape[0])
+        if n_floors is None:
+            n_floors = y.shape[1]
+        elif y.shape[1] != n_floors:
+            raise ValueError(f"series[{name!r}] has {y.shape[1]} floors: must have {n_floors}, "
+                             "as the first strategy")
+        data[name] = (t, y)
+
+    fig = _new_figure(figsize or time_histories_size_in(n_floors), dpi)
+    axes = np.atleast_1d(fig.subplots(n_floors, 1, sharex=True, squeeze=False)[:, 0])
+    colors = _strategy_colors(list(series))
+    for row, ax in enumerate(axes):
+        floor = n_floors - row  # top floor first, as the building stands
+        for name, (t, y) in data.items():
+            ax.plot(t, y[:, floor - 1], color=colors[name], linewidth=0.9, label=name)
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"floor {floor}", loc="left", fontsize="medium")
+        ax.grid(alpha=0.4)
+    axes[-1].set_xlabel("time [s]")
+    if title:
+        fig.suptitle(title)
+    _outside_legend(fig)
+    return _save(fig, path)
+
+
+# ---------------------------------------------------------------------------------------------
+# Fig. 4: parameter convergence
+# ---------------------------------------------------------------------------------------------
+
+
+def parameter_convergence(time, estimates: Mapping[str, np.ndarray],
+                          true_or_nominal: Mapping[str, float] | None, path, *,
+                          title: str = "Parameter convergence", figsize=None, dpi=DPI) -> Path:
+    """Each estimate divided by its true (or nominal) value, else by its initial value.
+
+    Legend entries say which: ``"sa (/ reference)"`` or ``"s0 (/ initial)"``.
+
+    The paper's Fig. 4. A name with a dot is grouped by its prefix into one panel per group,
+    e.g. ``"damper.sa"`` and ``"structure.m1"`` give a damper panel and a structure panel; names
+    without a dot share one panel. The dashed line at 1 is convergence to the reference.
+
+    Parameters
+    ----------
+    time : (T,) array [s]
+    estimates : dict name -> (T,) array
+        The estimate histories (any unit: the plot is of ratios).
+    true_or_nominal : dict name -> float, or None
+        Reference value per name (a subset of the names may be given); names without one are
+        normalised by their value at ``time[0]``. A zero reference raises ValueError.
+    path : str or Path
+        The PNG to write (``.png``).
+    title, figsize, dpi
+        Figure title, size [in] (default :data:`CONVERGENCE_SIZE_IN` per panel row) and
+        resolution.
+    """
+    path = _check_path(path)
+    _nonempty("estimates", estimates)
+    t = _array("time", time, 1)
+    refs = dict(true_or_nominal or {})
+    unknown = set(refs) - set(estimates)
+    if unknown:
+        raise ValueError(f"true_or_nominal names {sorted(unknown)} not in estimates")
+    groups: dict[str, list] = {}
+    for name, values in estimates.items():
+        y = _array(f"estimates[{name!r}]", values, 1, length=t.shape[0])
+        if name in refs:
+            ref = refs[name]
+            ref_kind = "reference"
+            try:
+                ref = float(ref)
+            except (TypeError, ValueError):
+                raise ValueError(f"true_or_nominal[{name!r}] = {ref!r}: must be a number") from None
+        else:
+            ref = float(y[0])
+            ref_kind = "initial"
+        if not (math.isfinite(ref) and ref != 0.0):
+            hint = "" if ref_kind == "reference" else " (give true_or_nominal for it)"
+            raise ValueError(f"estimates[{name!r}]: the {ref_kind} value is {ref!r}: must be "
+                             f"finite and non-zero to normalise by it{hint}")
+        group, _, short = name.rpartition(".")
+        groups.setdefault(group, []).append((short or name, y / ref, ref_kind))
+
+    n_rows = len(groups)
+    default = (CONVERGENCE_SIZE_IN[0], 0.8 + CONVERGENCE_SIZE_IN[1] * n_rows)
+    fig = _new_figure(figsize or default, dpi)
+    axes = fig.subplots(n_rows, 1, sharex=True, squeeze=False)[:, 0]
+    for ax, (group, lines) in zip(axes, groups.items()):
+        for short, ratio, ref_kind in lines:
+            ax.plot(t, ratio, linewidth=1.1, label=f"{short} (/ {ref_kind})")
+        ax.axhline(1.0, color="black", linestyle="--", linewidth=0.8)
+        kinds = {k for _, _, k in lines}
+        ax.set_ylabel("estimate / " + ("reference or initial" if len(kinds) > 1 else kinds.pop())
+                      + " value [-]")
+        if group:
+            ax.set_title(group, loc="left", fontsize="medium")
+        ax.grid(alpha=0.4)
+        # one legend per panel, outside the data on the right: names differ between panels
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize="small")
+    axes[-1].set_xlabel("time [s]")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+# ---------------------------------------------------------------------------------------------
+# Fig. 3: force-velocity loops
+# ---------------------------------------------------------------------------------------------
+
+
+def _loops(name, loops):
+    if not isinstance(loops, Sequence) or isinstance(loops, (str, bytes)) or len(loops) == 0:
+        raise ValueError(f"{name}: must be a non-empty list of (label, velocity, force)")
+    out = []
+    for k, item in enumerate(loops):
+        try:
+            label, v, f = item
+        except (TypeError, ValueError):
+            raise ValueError(f"{name}[{k}]: must be a (label, velocity, force) triple") from None
+        v = _array(f"{name}[{k}] velocity", v, 1)
+        f = _array(f"{name}[{k}] force", f, 1, length=v.shape[0])
+        out.append((str(label), v, f))
+    return out
+
+
+def force_velocity_loops(loops, path, title: str, predicted=None, *, figsize=None,
+                         dpi=DPI) -> Path:
+    """Force-velocity hysteresis loops: measured (plant) beside predicted (the paper's Fig. 3).
+
+    Parameters
+    ----------
+    loops : list of (label, velocity (T,) [m/s], force (T,) [N])
+        The plant's loops, e.g. one per constant voltage (label ``"1.0 V"``).
+    path, title
+        The PNG to write (``.png``) and the figure title.
+    predicted : list of the same, or None
+        Loops of the identified model, drawn in a second panel with the same axes limits and
+        the same colour per index (the measured loops underneath in light grey, to compare).
+        Must have as many loops as ``loops``. None: one panel.
+    figsize, dpi
+        Size [in] (default :data:`LOOPS_SIZE_IN`, or 7.2 x 4.8 for one panel) and resolution.
+    """
+    path = _check_path(path)
+    measured = _loops("loops", loops)
+    model = None if predicted is None else _loops("predicted", predicted)
+    if model is not None and len(model) != len(measured):
+        raise ValueError(f"predicted has {len(model)} loops: must have {len(measured)}, one per "
+                         "measured loop")
+    n_panels = 1 if model is None else 2
+    default = LOOPS_SIZE_IN if n_panels == 2 else (7.2, LOOPS_SIZE_IN[1])
+    fig = _new_figure(figsize or default, dpi)
+    axes = fig.subplots(1, n_panels, sharex=True, sharey=True, squeeze=False)[0]
+    colors = list(_strategy_colors(range(len(measured))).values())  # by index: labels may repeat
+
+    ax = axes[0]
+    for k, (label, v, f) in enumerate(measured):
+        ax.plot(v, f, color=colors[k], linewidth=1.1, label=label)
+    ax.set_title("(a) measured (plant)", loc="left", fontsize="medium")
+    if model is not None:
+        ax = axes[1]
+        for k, (label, v, f) in enumerate(measured):
+            ax.plot(v, f, color="0.8", linewidth=2.5, zorder=1,
+                    label="measured (a)" if k == 0 else None)
+        for k, (label, v, f) in enumerate(model):
+            ax.plot(v, f, color=colors[k], linewidth=1.1, zorder=2,
+                    linestyle="--", label=f"{label} (model)")
+        ax.set_title("(b) predicted by the identified model", loc="left", fontsize="medium")
+    for ax in axes:
+        ax.set_xlabel("piston velocity [m/s]")
+        ax.axhline(0.0, color="black", linewidth=0.5)
+        ax.axvline(0.0, color="black", linewidth=0.5)
+        ax.grid(alpha=0.4)
+    axes[0].set_ylabel("damper force [N]")
+    if title:
+        fig.suptitle(title)
+    _outside_legend(fig)
+    return _save(fig, path)

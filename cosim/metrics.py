@@ -1,0 +1,476 @@
+"""Response metrics of one run and the structural-control benchmark criteria.
+
+A run of the master (any strategy, or the uncontrolled structure) becomes a :class:`Response`:
+plain numpy arrays on the run's time grid, SI units. From it
+
+* :func:`summary` gives what a structural engineer reads first: peak and RMS absolute floor
+  acceleration per floor (the paper's Fig. 5), peak and RMS inter-story drift per story, peak
+  floor displacement and velocity, peak and RMS base shear, peak damper force, stroke, velocity
+  and power;
+* :func:`benchmark_criteria` gives the dimensionless evaluation criteria J1-J6 and J11-J14 of
+  the benchmark control problems, a controlled run against the uncontrolled one.
+
+Definitions
+-----------
+The criteria follow Ohtori, Christenson, Spencer & Dyke (2004), "Benchmark control problems for
+seismically excited nonlinear buildings", J. Eng. Mech. 130(4), 366-385, **as commonly
+reproduced** in later papers and course notes. The formulas below were *not* checked against
+the original paper here (it was not available). Two simplifications relative to the benchmark:
+one earthquake record per call (the benchmark also takes the maximum over several records; do
+that outside, e.g. ``max(J1 over records)``), and one control device (the damper between the
+ground and floor 1, DESIGN.md section 1).
+
+Notation: ``d_i(t)`` inter-story drift of story i, ``h_i`` its height, ``xa_i''(t)`` absolute
+acceleration of floor i, ``m_i`` its mass, ``x_i(t)``, ``x_i'(t)`` floor displacement and
+velocity relative to the ground, ``f(t)`` the damper force, ``x_d(t)``, ``x_d'(t)`` the damper
+(piston) stroke and velocity. Superscript ``u`` marks the uncontrolled run. Peaks are over the
+whole record and over floors/stories; ``||y||`` is the *normed* (RMS) value over the run
+duration ``t_f = t[-1] - t[0]``::
+
+    ||y|| = sqrt( (1/t_f) * integral_{t[0]}^{t[-1]} y(t)^2 dt )        (trapezoid rule)
+
+Base shear ``F_b(t) = sum_i m_i xa_i''(t)`` (the sum of the floor inertia forces, which equals
+the total force the frame *and* the damper transmit to the ground). Seismic weight
+``W = g sum_i m_i``.
+
+====  ============================================================================================
+J1    peak drift ratio  ``max_{t,i} |d_i|/h_i  /  max_{t,i} |d_i^u|/h_i``
+J2    peak floor acceleration  ``max_{t,i} |xa_i''|  /  max_{t,i} |xa_i''^u|``
+J3    peak base shear  ``max_t |F_b|  /  max_t |F_b^u|``
+J4    normed drift ratio  ``max_i ||d_i||/h_i  /  max_i ||d_i^u||/h_i``
+J5    normed floor acceleration  ``max_i ||xa_i''||  /  max_i ||xa_i''^u||``
+J6    normed base shear  ``||F_b||  /  ||F_b^u||``
+J11   peak control force  ``max_t |f| / W``
+J12   peak device stroke  ``max_t |x_d| / x_max``,  ``x_max = max_{t,i} |x_i^u|``
+J13   peak control power  ``max_t |f x_d'| / (xdot_max W)``,  ``xdot_max = max_{t,i} |x_i'^u|``
+J14   normed control power  ``||f x_d'|| / (xdot_max W)``
+====  ============================================================================================
+
+J1-J6 < 1 mean the controlled run responds less than the uncontrolled one. J11-J14 measure the
+control effort; the damper's force is taken as the structure receives it (for the Spencer plant,
+after the load cell is zeroed at the preloaded equilibrium, DESIGN.md section 7). Doubt noted
+for the reader: some reproductions write J13/J14 with the power summed over devices, and J14
+as the *time-averaged* power ``(1/t_f) integral |f x_d'| dt`` rather than its normed value;
+with one device only the J14 definition can differ. The normed value is used here, as asked.
+
+With ``story_heights_m = None`` (equal heights) the heights cancel in J1 and J4, which are then
+computed from the drifts in metres.
+
+Why the trapezoid rule: it is exact for piecewise-linear histories, second order on smooth ones
+(error ``<= t_f h^2 max|(y^2)''| / 12`` on a uniform step h), and on a uniform grid over whole
+periods it integrates ``sin^2`` exactly (discrete orthogonality), so a sinusoid's normed value
+is ``A / sqrt(2)`` to rounding. The RMS values of :func:`summary` are the same normed values,
+so they agree with J4-J6.
+
+These functions are post-processing, called once per run: plain numpy, no per-step cost.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .ground_motions import STANDARD_GRAVITY_M_PER_S2
+
+__all__ = [
+    "Response",
+    "normed_value",
+    "base_shear_N",
+    "seismic_weight_N",
+    "summary",
+    "benchmark_criteria",
+    "CRITERIA",
+]
+
+CRITERIA = ("J1", "J2", "J3", "J4", "J5", "J6", "J11", "J12", "J13", "J14")
+"""Keys of :func:`benchmark_criteria`, in order (J11-J14 only for a run with a damper)."""
+
+_FLOOR_FIELDS = ("abs_accel_m_per_s2", "drift_m", "displacement_m", "velocity_m_per_s")
+_DAMPER_FIELDS = ("damper_force_N", "damper_velocity_m_per_s", "damper_stroke_m")
+
+_TIME_SPAN_REL_TOL = 1e-9
+"""Relative tolerance on the equality of the controlled and uncontrolled run spans.
+
+The normed criteria J4-J6 compare RMS values over t_f; two runs of the same record on the same
+grid have spans equal to rounding (k h on an integer counter), while a different record length
+differs by at least one step, i.e. by far more than 1e-9 of the span.
+"""
+
+_MASS_REL_TOL = 1e-12
+"""Relative tolerance on the equality of the two runs' floor masses (same structure: same
+numbers, up to a few ulps if they went through a file or an FMU start value)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Input checks
+# ---------------------------------------------------------------------------------------------
+
+
+def _as_float_array(name, value):
+    try:
+        arr = np.array(value, dtype=float)  # a copy: the Response must not alias the caller's
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: must be an array of numbers, "
+                         f"got {type(value).__name__}") from None
+    return arr
+
+
+def _check_all_finite(name, arr):
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        where_txt = "[" + ", ".join(map(str, idx)) + "]"
+        raise ValueError(f"{name}{where_txt} = {float(arr[idx])!r}: must be finite "
+                         f"({int(bad.sum())} non-finite value(s) in {name})")
+
+
+def _check_positive_tuple(name, value, n, unit):
+    arr = _as_float_array(name, value)
+    if arr.ndim != 1 or arr.shape[0] != n:
+        raise ValueError(f"{name} has shape {arr.shape}: must hold one value per floor, ({n},)")
+    for i, v in enumerate(arr):
+        if not (math.isfinite(v) and v > 0.0):
+            raise ValueError(f"{name}[{i}] = {float(v)!r} {unit}: must be finite and > 0")
+    return tuple(float(v) for v in arr)
+
+
+def _readonly(arr):
+    arr.setflags(write=False)
+    return arr
+
+
+# ---------------------------------------------------------------------------------------------
+# The response of one run
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Response:
+    """The response of one run on its time grid (SI units), checked when built.
+
+    All arrays are copied to read-only float64 arrays. ``eq=False``: two responses compare by
+    identity (an element-wise ``==`` of arrays has no single truth value).
+
+    Attributes
+    ----------
+    time_s : (T,) array [s]
+        Strictly increasing, finite, T >= 2 (the master's ``t_k = k h``).
+    abs_accel_m_per_s2 : (T, N) array [m/s^2]
+        Absolute floor accelerations ``xa_i'' = x_i'' + xg''`` (DESIGN.md section 2).
+    drift_m : (T, N) array [m]
+        Inter-story drifts ``d_1 = x_1``, ``d_i = x_i - x_{i-1}`` (see
+        :meth:`from_floor_histories`, which computes them).
+    displacement_m : (T, N) array [m]
+        Floor displacements relative to the ground.
+    velocity_m_per_s : (T, N) array [m/s]
+        Floor velocities relative to the ground.
+    damper_force_N : (T,) array [N] or None
+        Damper force as the structure receives it; None for the uncontrolled structure.
+    damper_velocity_m_per_s : (T,) array [m/s] or None
+        Piston velocity (floor-1 velocity for the damper between ground and floor 1).
+    damper_stroke_m : (T,) array [m] or None
+        Piston displacement (floor-1 displacement).
+    masses_kg : tuple of N floats [kg]
+        Floor masses, each finite and > 0.
+    story_heights_m : tuple of N floats [m] or None
+        Story heights for the drift ratios of J1/J4; None = equal heights (they cancel).
+
+    The three damper fields are all arrays or all None.
+
+    Raises
+    ------
+    ValueError
+        naming the field, for a wrong shape, a non-finite value, a non-increasing time, a
+        non-positive mass or height, or damper fields only partly given.
+    """
+
+    time_s: np.ndarray
+    abs_accel_m_per_s2: np.ndarray
+    drift_m: np.ndarray
+    displacement_m: np.ndarray
+    velocity_m_per_s: np.ndarray
+    damper_force_N: np.ndarray | None
+    damper_velocity_m_per_s: np.ndarray | None
+    damper_stroke_m: np.ndarray | None
+    masses_kg: tuple
+    story_heights_m: tuple | None = None
+
+    def __post_init__(self):
+        set_ = object.__setattr__  # frozen dataclass: the checked copies replace the inputs
+
+        t = _as_float_array("time_s", self.time_s)
+        if t.ndim != 1 or t.shape[0] < 2:
+            raise ValueError(f"time_s has shape {t.shape}: must be 1-D with at least 2 samples")
+        _check_all_finite("time_s", t)
+        steps = np.diff(t)
+        if not (steps > 0.0).all():
+            k = int(np.argmax(~(steps > 0.0)))
+            raise ValueError(f"time_s[{k + 1}] = {float(t[k + 1])!r} s after time_s[{k}] = "
+                             f"{float(t[k])!r} s: "
+                             "must be strictly increasing")
+        set_(self, "time_s", _readonly(t))
+        n_t = t.shape[0]
+
+        n_floors = None
+        for name in _FLOOR_FIELDS:
+            arr = _as_float_array(name, getattr(self, name))
+            if arr.ndim != 2 or arr.shape[0] != n_t or arr.shape[1] < 1:
+                want = f"({n_t}, N)" if n_floors is None else f"({n_t}, {n_floors})"
+                raise ValueError(f"{name} has shape {arr.shape}: must be (T, N) = {want}, "
+                                 "one row per time_s sample, one column per floor")
+            if n_floors is None:
+                n_floors = arr.shape[1]
+            elif arr.shape[1] != n_floors:
+                raise ValueError(f"{name} has shape {arr.shape}: must be (T, N) = "
+                                 f"({n_t}, {n_floors}), the same N as {_FLOOR_FIELDS[0]}")
+            _check_all_finite(name, arr)
+            set_(self, name, _readonly(arr))
+
+        given = [getattr(self, name) is not None for name in _DAMPER_FIELDS]
+        if any(given) and not all(given):
+            missing = [n for n, g in zip(_DAMPER_FIELDS, given) if not g]
+            present = [n for n, g in zip(_DAMPER_FIELDS, given) if g]
+            raise ValueError(f"{', '.join(missing)} = None while {', '.join(present)} given: "
+                             "the damper fields must be all arrays (a run with a damper) or all "
+                             "None (the uncontrolled structure)")
+        if all(given):
+            for name in _DAMPER_FIELDS:
+                arr = _as_float_array(name, getattr(self, name))
+                if arr.shape != (n_t,):
+                    raise ValueError(f"{name} has shape {arr.shape}: must be (T,) = ({n_t},), "
+                                     "one value per time_s sample")
+                _check_all_finite(name, arr)
+                set_(self, name, _readonly(arr))
+
+        set_(self, "masses_kg", _check_positive_tuple("masses_kg", self.masses_kg, n_floors, "kg"))
+        if self.story_heights_m is not None:
+            set_(self, "story_heights_m",
+                 _check_positive_tuple("story_heights_m", self.story_heights_m, n_floors, "m"))
+
+    @property
+    def n_floors(self) -> int:
+        """Number of floors (= stories) N."""
+        return self.abs_accel_m_per_s2.shape[1]
+
+    @property
+    def duration_s(self) -> float:
+        """Run duration t_f = t[-1] - t[0] [s], the span of the normed values."""
+        return float(self.time_s[-1] - self.time_s[0])
+
+    @property
+    def has_damper(self) -> bool:
+        """True when the run carries damper histories (all three damper fields)."""
+        return self.damper_force_N is not None
+
+    @classmethod
+    def from_floor_histories(cls, time_s, displacement_m, velocity_m_per_s, abs_accel_m_per_s2,
+                             masses_kg, damper_force_N=None, damper_velocity_m_per_s=None,
+                             damper_stroke_m=None, story_heights_m=None) -> "Response":
+        """Build a Response from floor histories, computing the inter-story drifts.
+
+        ``d_1 = x_1`` (the first story spans ground to floor 1, x relative to the ground) and
+        ``d_i = x_i - x_{i-1}`` for i >= 2.
+        """
+        x = _as_float_array("displacement_m", displacement_m)
+        if x.ndim != 2:
+            raise ValueError(f"displacement_m has shape {x.shape}: must be (T, N)")
+        drift = np.diff(x, axis=1, prepend=0.0)
+        return cls(time_s=time_s, abs_accel_m_per_s2=abs_accel_m_per_s2, drift_m=drift,
+                   displacement_m=x, velocity_m_per_s=velocity_m_per_s,
+                   damper_force_N=damper_force_N, damper_velocity_m_per_s=damper_velocity_m_per_s,
+                   damper_stroke_m=damper_stroke_m, masses_kg=masses_kg,
+                   story_heights_m=story_heights_m)
+
+
+# ---------------------------------------------------------------------------------------------
+# Elementary quantities
+# ---------------------------------------------------------------------------------------------
+
+
+def normed_value(time_s, values) -> np.ndarray | float:
+    """Normed (RMS) value ``sqrt((1/t_f) integral y^2 dt)`` along axis 0, trapezoid rule.
+
+    ``t_f = time_s[-1] - time_s[0]``. For ``values`` of shape (T,) returns a float, for (T, N)
+    an (N,) array. The grid may be non-uniform. Discretisation error of the integral on a
+    uniform step h: at most ``t_f h^2 max|(y^2)''| / 12``; zero for piecewise-linear ``y^2`` and
+    for ``sin^2`` over whole periods (see the module docstring).
+    """
+    t = np.asarray(time_s, dtype=float)
+    y = np.asarray(values, dtype=float)
+    if t.ndim != 1 or t.shape[0] < 2:
+        raise ValueError(f"time_s has shape {t.shape}: must be 1-D with at least 2 samples")
+    if y.shape[:1] != t.shape:
+        raise ValueError(f"values has shape {y.shape}: its first axis must match time_s {t.shape}")
+    t_f = float(t[-1] - t[0])
+    if not (math.isfinite(t_f) and t_f > 0.0):
+        raise ValueError(f"time_s spans {t_f!r} s: must be finite and > 0")
+    mean_square = np.trapezoid(y * y, t, axis=0) / t_f
+    out = np.sqrt(mean_square)
+    return float(out) if out.ndim == 0 else out
+
+
+def base_shear_N(r: Response) -> np.ndarray:
+    """Base shear history ``F_b(t) = sum_i m_i xa_i''(t)`` [N], shape (T,)."""
+    return r.abs_accel_m_per_s2 @ np.asarray(r.masses_kg)
+
+
+def seismic_weight_N(r: Response) -> float:
+    """Seismic weight ``W = g sum_i m_i`` [N], g = standard gravity 9.80665 m/s^2."""
+    return STANDARD_GRAVITY_M_PER_S2 * math.fsum(r.masses_kg)
+
+
+def _drift_ratio(r: Response) -> np.ndarray:
+    if r.story_heights_m is None:
+        return r.drift_m
+    return r.drift_m / np.asarray(r.story_heights_m)
+
+
+def _peak(a) -> float:
+    return float(np.max(np.abs(a)))
+
+
+def _floats(a) -> list:
+    return [float(v) for v in a]
+
+
+# ---------------------------------------------------------------------------------------------
+# Summary of one run
+# ---------------------------------------------------------------------------------------------
+
+
+def summary(r: Response) -> dict:
+    """What an engineer reads first about one run; plain floats and lists (JSON-ready).
+
+    Keys (per-floor / per-story entries are lists of N floats, floor 1 first; RMS = the normed
+    value of the module docstring, trapezoid rule over ``duration_s``):
+
+    ``n_floors``, ``duration_s``;
+    ``peak_abs_accel_m_per_s2``, ``rms_abs_accel_m_per_s2`` (per floor, the paper's Fig. 5);
+    ``peak_drift_m``, ``rms_drift_m`` (per story);
+    ``peak_drift_ratio`` (per story, ``max_t |d_i| / h_i``; None without story heights);
+    ``peak_displacement_m``, ``peak_velocity_m_per_s`` (per floor, relative to the ground);
+    ``peak_base_shear_N``, ``rms_base_shear_N``, ``seismic_weight_N``;
+    ``peak_damper_force_N``, ``rms_damper_force_N``, ``peak_damper_stroke_m``,
+    ``peak_damper_velocity_m_per_s``, ``peak_damper_power_W`` (``max_t |f x_d'|``) and
+    ``rms_damper_power_W``: None for a run without a damper.
+    """
+    t = r.time_s
+    shear = base_shear_N(r)
+    out = {
+        "n_floors": r.n_floors,
+        "duration_s": r.duration_s,
+        "peak_abs_accel_m_per_s2": _floats(np.max(np.abs(r.abs_accel_m_per_s2), axis=0)),
+        "rms_abs_accel_m_per_s2": _floats(normed_value(t, r.abs_accel_m_per_s2)),
+        "peak_drift_m": _floats(np.max(np.abs(r.drift_m), axis=0)),
+        "rms_drift_m": _floats(normed_value(t, r.drift_m)),
+        "peak_drift_ratio": (None if r.story_heights_m is None
+                             else _floats(np.max(np.abs(_drift_ratio(r)), axis=0))),
+        "peak_displacement_m": _floats(np.max(np.abs(r.displacement_m), axis=0)),
+        "peak_velocity_m_per_s": _floats(np.max(np.abs(r.velocity_m_per_s), axis=0)),
+        "peak_base_shear_N": _peak(shear),
+        "rms_base_shear_N": normed_value(t, shear),
+        "seismic_weight_N": seismic_weight_N(r),
+    }
+    if r.has_damper:
+        power = r.damper_force_N * r.damper_velocity_m_per_s
+        out.update({
+            "peak_damper_force_N": _peak(r.damper_force_N),
+            "rms_damper_force_N": normed_value(t, r.damper_force_N),
+            "peak_damper_stroke_m": _peak(r.damper_stroke_m),
+            "peak_damper_velocity_m_per_s": _peak(r.damper_velocity_m_per_s),
+            "peak_damper_power_W": _peak(power),
+            "rms_damper_power_W": normed_value(t, power),
+        })
+    else:
+        out.update(dict.fromkeys(("peak_damper_force_N", "rms_damper_force_N",
+                                  "peak_damper_stroke_m", "peak_damper_velocity_m_per_s",
+                                  "peak_damper_power_W", "rms_damper_power_W")))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Benchmark criteria
+# ---------------------------------------------------------------------------------------------
+
+
+def _ratio(name, num, den, what):
+    if not den > 0.0:
+        raise ValueError(f"{name}: the uncontrolled {what} is {den!r}: must be > 0 to normalise "
+                         "(is the uncontrolled run excited at all?)")
+    return float(num / den)
+
+
+def _check_comparable(c: Response, u: Response):
+    if c.n_floors != u.n_floors:
+        raise ValueError(f"controlled has {c.n_floors} floors but uncontrolled has {u.n_floors}: "
+                         "the criteria compare the same structure")
+    for i, (mc, mu) in enumerate(zip(c.masses_kg, u.masses_kg)):
+        if not math.isclose(mc, mu, rel_tol=_MASS_REL_TOL):
+            raise ValueError(f"masses_kg[{i}] = {mc!r} kg (controlled) but {mu!r} kg "
+                             "(uncontrolled): the criteria compare the same structure")
+    if c.story_heights_m != u.story_heights_m:
+        raise ValueError(f"story_heights_m = {c.story_heights_m!r} (controlled) but "
+                         f"{u.story_heights_m!r} (uncontrolled): must be the same")
+    span = max(c.duration_s, u.duration_s)
+    for label, a, b in (("start", c.time_s[0], u.time_s[0]), ("end", c.time_s[-1], u.time_s[-1])):
+        if abs(a - b) > _TIME_SPAN_REL_TOL * span:
+            raise ValueError(f"time_s {label}s at {float(a)!r} s (controlled) but {float(b)!r} s "
+                             "(uncontrolled): the normed criteria J4-J6 need the same span t_f")
+
+
+def benchmark_criteria(controlled: Response, uncontrolled: Response) -> dict[str, float]:
+    """Evaluation criteria J1-J6 and J11-J14 of a controlled run (module docstring).
+
+    Parameters
+    ----------
+    controlled : Response
+        The run to evaluate. J11-J14 are returned only when it has damper histories.
+    uncontrolled : Response
+        The uncontrolled structure under the same ground motion: same floors, masses, story
+        heights and time span (its damper fields, if any, are ignored).
+
+    Returns
+    -------
+    dict
+        ``{"J1": ..., ..., "J6": ..., "J11": ..., ..., "J14": ...}``, plain floats, dimensionless.
+
+    Raises
+    ------
+    ValueError
+        when the two runs are not of the same structure and span, when an uncontrolled
+        normaliser (peak, normed value, x_max, xdot_max) is zero, naming it.
+    """
+    c, u = controlled, uncontrolled
+    _check_comparable(c, u)
+
+    dr_c, dr_u = _drift_ratio(c), _drift_ratio(u)
+    fb_c, fb_u = base_shear_N(c), base_shear_N(u)
+    tc, tu = c.time_s, u.time_s
+
+    out = {
+        "J1": _ratio("J1", _peak(dr_c), _peak(dr_u), "peak drift ratio"),
+        "J2": _ratio("J2", _peak(c.abs_accel_m_per_s2), _peak(u.abs_accel_m_per_s2),
+                     "peak floor acceleration"),
+        "J3": _ratio("J3", _peak(fb_c), _peak(fb_u), "peak base shear"),
+        "J4": _ratio("J4", float(np.max(normed_value(tc, dr_c))),
+                     float(np.max(normed_value(tu, dr_u))), "normed drift ratio"),
+        "J5": _ratio("J5", float(np.max(normed_value(tc, c.abs_accel_m_per_s2))),
+                     float(np.max(normed_value(tu, u.abs_accel_m_per_s2))),
+                     "normed floor acceleration"),
+        "J6": _ratio("J6", normed_value(tc, fb_c), normed_value(tu, fb_u), "normed base shear"),
+    }
+    if c.has_damper:
+        weight = seismic_weight_N(c)
+        x_max = _peak(u.displacement_m)
+        xdot_max = _peak(u.velocity_m_per_s)
+        power = c.damper_force_N * c.damper_velocity_m_per_s
+        out["J11"] = float(_peak(c.damper_force_N) / weight)
+        out["J12"] = _ratio("J12", _peak(c.damper_stroke_m), x_max,
+                            "peak floor displacement x_max")
+        out["J13"] = _ratio("J13", _peak(power) / weight, xdot_max,
+                            "peak floor velocity xdot_max")
+        out["J14"] = _ratio("J14", normed_value(tc, power) / weight, xdot_max,
+                            "peak floor velocity xdot_max")
+    return out

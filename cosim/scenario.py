@@ -1,0 +1,360 @@
+"""Scenario files (TOML): what to simulate, checked strictly before anything runs.
+
+A scenario names the structure, the damper (model and preset), the controller strategy and its
+parameters, the ground motion, the communication step, the duration, the coupling order and
+the outputs. Unknown keys, wrong types and out-of-range values are errors naming the file and
+the key (``ScenarioError``). Every section and key is optional: the defaults are the default
+benchmark (DESIGN.md section 3): the Dyke et al. (1996) 3-story frame, the Spencer et al. (1997)
+damper, the adaptive controller, El Centro 1940 NS compressed five times in time, 1 ms steps.
+
+Example (all keys, with their defaults)::
+
+    [simulation]
+    step_s = 0.001              # communication step
+    duration_s = 0.0            # 0: the length of the ground motion
+    order = "gauss-seidel"      # or "jacobi" (one step of delay on the voltage)
+    backend = "fmu"             # or "direct" (same physics in-process, no FMI)
+    decimation = 1              # record every n-th step
+    outputs = []                # "instance.variable" names; empty: every output
+
+    [structure]
+    stories = 3
+    masses_kg = []              # empty: the default structure for this many stories
+    stiffnesses_N_per_m = []
+    damping_N_s_per_m = []
+
+    [damper]
+    enabled = true              # false: the uncontrolled structure (no damper, no controller)
+    preset = "spencer1997"      # "spencer1997" (Bouc-Wen), "lugre_fit_spencer" or "seed" (LuGre)
+    v_max_V = 2.25
+    [damper.parameters]         # optional overrides, MRDamper.fmu names: "boucwen.c0a" = 2100.0
+
+    [controller]
+    strategy = "adaptive"       # "passive", "adaptive", "clipped-optimal"
+    passive_voltage_V = 1.0
+    [controller.parameters]     # optional overrides, MRController.fmu names: "reference.zeta" = 0.5
+
+    [ground_motion]
+    source = "elcentro"         # "elcentro", "elcentro-peer", "at2", "csv", "band-limited", "kanai-tajimi"
+    path = ""                   # for "at2" / "csv" (relative to the scenario file)
+    units = "g"                 # for "csv": "g", "m/s2", "cm/s2"
+    time_scale = 0.2            # 0.2 = compressed five times (the benchmark's time scaling)
+    amplitude_scale = 1.0
+    duration_s = 30.0           # random motions
+    dt_s = 0.001                # random motions: sample step
+    f_low_hz = 0.5              # band-limited
+    f_high_hz = 30.0
+    rms_m_per_s2 = 1.0          # random motions
+    seed = 1
+    omega_g_rad_per_s = 94.2    # Kanai-Tajimi ground frequency (15 Hz: the compressed record's band)
+    zeta_g = 0.6
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python < 3.11
+    import tomli as tomllib
+
+from . import ground_motions as gm
+
+STRATEGIES = {"passive": 1, "adaptive": 2, "clipped-optimal": 3}
+ORDERS = ("gauss-seidel", "jacobi")
+BACKENDS = ("fmu", "direct")
+SOURCES = ("elcentro", "elcentro-peer", "at2", "csv", "band-limited", "kanai-tajimi")
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot run: names the file, the key, the value and what was expected."""
+
+
+@dataclass(frozen=True)
+class Simulation:
+    step_s: float = 1e-3
+    duration_s: float = 0.0
+    order: str = "gauss-seidel"
+    backend: str = "fmu"
+    decimation: int = 1
+    outputs: tuple = ()
+
+
+@dataclass(frozen=True)
+class Structure:
+    stories: int = 3
+    masses_kg: tuple = ()
+    stiffnesses_N_per_m: tuple = ()
+    damping_N_s_per_m: tuple = ()
+
+
+@dataclass(frozen=True)
+class Damper:
+    enabled: bool = True
+    preset: str = "spencer1997"
+    v_max_V: float = 2.25
+    parameters: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Controller:
+    strategy: str = "adaptive"
+    passive_voltage_V: float = 1.0
+    parameters: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class GroundMotionSpec:
+    source: str = "elcentro"
+    path: str = ""
+    units: str = "g"
+    time_scale: float = 0.2
+    amplitude_scale: float = 1.0
+    duration_s: float = 30.0
+    dt_s: float = 1e-3
+    f_low_hz: float = 0.5
+    f_high_hz: float = 30.0
+    rms_m_per_s2: float = 1.0
+    seed: int = 1
+    omega_g_rad_per_s: float = 2 * math.pi * 15.0
+    zeta_g: float = 0.6
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = "default"
+    simulation: Simulation = Simulation()
+    structure: Structure = Structure()
+    damper: Damper = Damper()
+    controller: Controller = Controller()
+    ground_motion: GroundMotionSpec = GroundMotionSpec()
+    base_dir: str = "."
+
+    def replace(self, **sections) -> "Scenario":
+        """A copy with sections replaced; keyword values may be dicts of field changes."""
+        changes = {}
+        for name, value in sections.items():
+            current = getattr(self, name)
+            changes[name] = dataclasses.replace(current, **value) if isinstance(value, dict) else value
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d.pop("base_dir")
+        return d
+
+
+_SECTIONS = {"simulation": Simulation, "structure": Structure, "damper": Damper, "controller": Controller,
+             "ground_motion": GroundMotionSpec}
+
+
+def _fail(where: str, key: str, value: Any, expected: str) -> ScenarioError:
+    return ScenarioError(f"{where}: {key} = {value!r}: {expected}")
+
+
+def _typed(where, key, value, default):
+    """Check ``value`` against the type of the field's default."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise _fail(where, key, value, "expected true or false")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _fail(where, key, value, "expected an integer")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _fail(where, key, value, "expected a number")
+        if not math.isfinite(value):
+            raise _fail(where, key, value, "expected a finite number")
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise _fail(where, key, value, "expected a string")
+        return value
+    if isinstance(default, tuple):
+        if not isinstance(value, list):
+            raise _fail(where, key, value, "expected a list")
+        return tuple(value)
+    if isinstance(default, dict):
+        if not isinstance(value, dict):
+            raise _fail(where, key, value, "expected a table of name = value")
+        for k, v in value.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise _fail(where, f"{key}.{k}", v, "expected a finite number")
+        return dict(value)
+    raise AssertionError(f"unhandled default type for {key}")  # pragma: no cover
+
+
+def _section(where: str, cls, table) -> Any:
+    if not isinstance(table, dict):
+        raise _fail(where, cls.__name__, table, "expected a table")
+    defaults = {f.name: (f.default if f.default is not dataclasses.MISSING else f.default_factory())
+                for f in dataclasses.fields(cls)}
+    values = {}
+    for key, value in table.items():
+        if key not in defaults:
+            raise ScenarioError(f"{where}: unknown key {key!r}; expected one of {sorted(defaults)}")
+        values[key] = _typed(where, key, value, defaults[key])
+    return cls(**values)
+
+
+def _positive(where, key, value, strict=True):
+    if not (value > 0 if strict else value >= 0):
+        raise _fail(where, key, value, "must be > 0" if strict else "must be >= 0")
+
+
+def validate(s: Scenario, origin: str = "scenario") -> Scenario:
+    """Check ranges and cross-field rules; return ``s`` unchanged or raise ScenarioError."""
+    sim = s.simulation
+    w = f"{origin} [simulation]"
+    _positive(w, "step_s", sim.step_s)
+    if sim.step_s > 0.1:
+        raise _fail(w, "step_s", sim.step_s, "must be <= 0.1 s (the structure's modes are above 5 Hz)")
+    _positive(w, "duration_s", sim.duration_s, strict=False)
+    if sim.order not in ORDERS:
+        raise _fail(w, "order", sim.order, f"expected one of {list(ORDERS)}")
+    if sim.backend not in BACKENDS:
+        raise _fail(w, "backend", sim.backend, f"expected one of {list(BACKENDS)}")
+    if sim.decimation < 1:
+        raise _fail(w, "decimation", sim.decimation, "must be >= 1")
+    for name in sim.outputs:
+        if not isinstance(name, str) or "." not in name:
+            raise _fail(w, "outputs", name, "expected names of the form 'instance.variable'")
+    st = s.structure
+    w = f"{origin} [structure]"
+    if not 2 <= st.stories <= 50:
+        raise _fail(w, "stories", st.stories, "must be between 2 and 50")
+    for key in ("masses_kg", "stiffnesses_N_per_m", "damping_N_s_per_m"):
+        values = getattr(st, key)
+        if values and len(values) != st.stories:
+            raise _fail(w, key, list(values), f"expected {st.stories} values (one per story) or none")
+        for i, v in enumerate(values, start=1):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise _fail(w, f"{key}[{i}]", v, "expected a finite number")
+            if v < 0 or (v == 0 and key != "damping_N_s_per_m"):
+                raise _fail(w, f"{key}[{i}]", v, "must be > 0" if key != "damping_N_s_per_m" else "must be >= 0")
+    d = s.damper
+    w = f"{origin} [damper]"
+    from fmus.damper import mr_damper_models as dm
+
+    if d.preset not in dm.PRESETS:
+        raise _fail(w, "preset", d.preset, f"expected one of {sorted(dm.PRESETS)}")
+    _positive(w, "v_max_V", d.v_max_V)
+    c = s.controller
+    w = f"{origin} [controller]"
+    if c.strategy not in STRATEGIES:
+        raise _fail(w, "strategy", c.strategy, f"expected one of {list(STRATEGIES)}")
+    _positive(w, "passive_voltage_V", c.passive_voltage_V, strict=False)
+    g = s.ground_motion
+    w = f"{origin} [ground_motion]"
+    if g.source not in SOURCES:
+        raise _fail(w, "source", g.source, f"expected one of {list(SOURCES)}")
+    if g.source in ("at2", "csv") and not g.path:
+        raise _fail(w, "path", g.path, f"a file is needed for source = {g.source!r}")
+    if g.units not in gm.UNIT_FACTORS_TO_M_PER_S2:
+        raise _fail(w, "units", g.units, f"expected one of {sorted(gm.UNIT_FACTORS_TO_M_PER_S2)}")
+    for key in ("time_scale", "amplitude_scale", "duration_s", "dt_s", "rms_m_per_s2", "omega_g_rad_per_s", "zeta_g"):
+        _positive(w, key, getattr(g, key), strict=(key != "amplitude_scale"))
+    _positive(w, "f_low_hz", g.f_low_hz, strict=False)
+    if not g.f_low_hz < g.f_high_hz:
+        raise _fail(w, "f_high_hz", g.f_high_hz, f"must be > f_low_hz = {g.f_low_hz!r}")
+    return s
+
+
+def load(path) -> Scenario:
+    """Read and check a scenario file; ScenarioError names the file and the key."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"{path}: no such scenario file")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not a UTF-8 text file ({exc.reason})") from None
+    return from_dict(data, origin=str(path), name=path.stem, base_dir=str(path.parent))
+
+
+def from_dict(data: dict, origin: str = "scenario", name: str = "scenario", base_dir: str = ".") -> Scenario:
+    sections = {}
+    for key, value in data.items():
+        if key == "name":
+            if not isinstance(value, str):
+                raise _fail(origin, "name", value, "expected a string")
+            name = value
+            continue
+        if key not in _SECTIONS:
+            raise ScenarioError(f"{origin}: unknown section [{key}]; expected one of {sorted(_SECTIONS)} or 'name'")
+        sections[key] = _section(f"{origin} [{key}]", _SECTIONS[key], value)
+    return validate(Scenario(name=name, base_dir=base_dir, **sections), origin)
+
+
+def ground_motion(s: Scenario) -> gm.GroundMotion:
+    """The scenario's ground motion, scaled."""
+    g = s.ground_motion
+    if g.source == "elcentro":
+        record = gm.elcentro("chopra")
+    elif g.source == "elcentro-peer":
+        record = gm.elcentro("peer")
+    elif g.source == "at2":
+        record = gm.read_at2(Path(s.base_dir) / g.path)
+    elif g.source == "csv":
+        record = gm.read_csv(Path(s.base_dir) / g.path, units=g.units)
+    elif g.source == "band-limited":
+        return gm.band_limited_white_noise(g.duration_s, g.dt_s, g.f_low_hz, g.f_high_hz,
+                                           g.rms_m_per_s2 * g.amplitude_scale, g.seed)
+    else:
+        return gm.kanai_tajimi(g.duration_s, g.dt_s, g.omega_g_rad_per_s, g.zeta_g,
+                               g.rms_m_per_s2 * g.amplitude_scale, g.seed)
+    return record.scaled(time_scale=g.time_scale, amplitude_scale=g.amplitude_scale)
+
+
+def fmu_parameters(s: Scenario) -> dict:
+    """Parameters per instance, with MRDamper.fmu / ShearFrame.fmu / MRController.fmu names."""
+    from fmus.damper import mr_damper_fmu as damper_fmu
+    from fmus.damper import mr_damper_models as dm
+
+    st = s.structure
+    structure = {}
+    for key, fmu_name in (("masses_kg", "mass"), ("stiffnesses_N_per_m", "stiffness"), ("damping_N_s_per_m", "damping")):
+        for i, v in enumerate(getattr(st, key), start=1):
+            structure[f"{fmu_name}[{i}]"] = float(v)
+    params = {"structure": structure}
+    if not s.damper.enabled:
+        return params
+    preset = dm.PRESETS[s.damper.preset]
+    values = dm.params_to_dict(preset)
+    if dm.params_kind(preset) == "lugre":
+        damper = {"model": damper_fmu.MODEL_LUGRE}
+        damper.update({name: values[f] for name, f, _, _ in damper_fmu.LUGRE_PARAMETERS})
+    else:
+        damper = {"model": damper_fmu.MODEL_BOUC_WEN}
+        damper.update({name: values[f] for name, f, _, _ in damper_fmu.BOUC_WEN_PARAMETERS})
+    damper["v_max"] = s.damper.v_max_V
+    damper.update(s.damper.parameters)
+    params["damper"] = damper
+    controller = {"strategy": STRATEGIES[s.controller.strategy], "passive_voltage": s.controller.passive_voltage_V,
+                  "v_max": s.damper.v_max_V}
+    controller.update(s.controller.parameters)
+    params["controller"] = controller
+    return params
+
+
+def check_parameter_names(s: Scenario, fmu_variables: dict) -> None:
+    """Every override must name a parameter of the FMU: a typo is an error, not ignored.
+
+    ``fmu_variables``: {instance: set of parameter names} (from the model descriptions).
+    """
+    for instance, section in (("damper", s.damper.parameters), ("controller", s.controller.parameters)):
+        known = fmu_variables.get(instance, set())
+        for name in section:
+            if name not in known:
+                close = sorted(n for n in known if n.split(".")[-1] == name.split(".")[-1])
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise ScenarioError(f"[{instance}.parameters]: unknown parameter {name!r}{hint}")

@@ -1,0 +1,243 @@
+"""MRController FMU: wiring only; the control laws are ``mr_controller_laws``.
+
+A sampled digital controller (DESIGN.md section 4): in ``fmi2DoStep(t_k, h)`` it samples its
+inputs at ``t_k`` and computes the voltage it outputs for ``[t_k, t_k+1)``; no output has direct
+feedthrough. The number of stories (length of ``absolute_acceleration[i]`` and of the nominal
+structure) is fixed when the FMU is built.
+"""
+
+import dataclasses
+
+from pythonfmu import Fmi2Slave
+
+from fmus import _fmu_support as fmi
+from fmus.controller import mr_controller_laws as law
+from fmus.structure import shear_frame_models as sfm
+
+DEFAULT_STEP_S = 1e-3
+
+DAMPER_NAMES = ("sigma_a", "sigma_0", "a0", "sigma_2", "sigma_b")
+DAMPER_UNITS = ("N/m", "N/(m.V)", "1/m", "N.s/m", "N.s/(m.V)")
+STRUCTURE_TEXT = ("k1 + k2", "-k2", "c1 + c2", "-c2", "m1")
+STRUCTURE_UNITS = ("N/m", "N/m", "N.s/m", "N.s/m", "kg")
+P_UNITS = ("N/m3", "N/m3", "N.s2/m3", "N.s2/m3", "kg.s2/m2")
+
+# Scalar parameters: (FMU name, ControllerConfig field, unit, description)
+SCALARS = (
+    ("passive_voltage", "passive_voltage_V", "V", "Voltage of the passive strategy (>= 0; clipped to v_max)"),
+    ("v_max", "v_max_V", "V", "Saturation voltage of the damper driver (> 0)"),
+    ("reference.zeta", "zeta", "1", "Damping ratio of the reference model x1'' + 2 zeta w x1' + w^2 x1 = -xg'' (> 0)"),
+    ("reference.omega", "omega_rad_per_s", "rad/s", "Natural frequency w of the reference model (> 0)"),
+    ("reference.kappa", "kappa_N_s_per_m", "N.s/m", "Feedback gain kappa on the reference error xi (> 0)"),
+    ("identification.lambda1", "lambda1", "1/s", "Eq 6 forgetting factor lambda1 (>= 0; 0 with lambda2 = 0: constant Gamma)"),
+    ("identification.lambda2", "lambda2", "1", "Eq 6 factor lambda2 (0 <= lambda2 < 2)"),
+    ("identification.mu", "mu", "N2", "Normalisation constant mu of N = sqrt(mu + psi.psi) (> 0)"),
+    ("identification.L", "observer_gain_L", "m/(N.s)", "Observer gain L of eq 4 (0 <= L <= 1/sigma_1)"),
+    ("identification.sigma_1", "sigma_1_N_s_per_m", "N.s/m", "sigma_1 of the LuGre model: fixed and known (> 0)"),
+    ("inverse.delta", "delta", "N/V", "Regularisation delta of the inverse controller's division (> 0)"),
+    ("lqg.accel_weight", "lqg_accel_weight_s4_per_m2", "s4/m2", "Clipped-optimal: weight on each absolute floor acceleration"),
+    ("lqg.force_weight", "lqg_force_weight_per_N2", "1/N2", "Clipped-optimal: weight on the control force (> 0)"),
+    ("lqg.ground_accel_intensity", "lqg_ground_accel_intensity_m2_per_s3", "m2/s3",
+     "Clipped-optimal: intensity of the white ground acceleration (Kalman process noise, > 0)"),
+    ("lqg.accel_noise_intensity", "lqg_accel_noise_intensity_m2_per_s3", "m2/s3",
+     "Clipped-optimal: intensity of each accelerometer's noise (> 0)"),
+    ("lqg.disp_noise_intensity", "lqg_disp_noise_intensity_m2_s", "m2.s",
+     "Clipped-optimal: intensity of the displacement sensor's noise (> 0)"),
+    ("range.displacement", "max_abs_displacement_m", "m", "Sensor range: measured displacements are saturated to +-this"),
+    ("range.velocity", "max_abs_velocity_m_per_s", "m/s", "Sensor range: measured velocities are saturated to +-this"),
+    ("range.acceleration", "max_abs_accel_m_per_s2", "m/s2", "Sensor range: measured accelerations are saturated to +-this"),
+    ("range.force", "max_abs_force_N", "N", "Sensor range: the measured force is saturated to +-this"),
+)
+
+# Five-entry vector parameters: (FMU names, ControllerConfig field, units, description)
+VECTORS = (
+    ([f"identification.Gamma[{i}]" for i in range(1, 6)], "Gamma_diag", ("1/s",) * 5,
+     "Gain of the normalised gradient law (eq 5) for parameter {i} in scaled coordinates (>= 0; h Gamma < 2)"),
+    ([f"adaptation.P[{i}]" for i in range(1, 6)], "P_diag", P_UNITS,
+     "Adaptation gain of eq 13 for theta_S[{i}] (>= 0)"),
+    ([f"damper_initial.{n}" for n in DAMPER_NAMES], "damper_initial_estimates", DAMPER_UNITS,
+     "Initial estimate of the damper's {name}"),
+    ([f"damper_lower.{n}" for n in DAMPER_NAMES], "damper_lower_bounds", DAMPER_UNITS,
+     "Projection: lower bound of the damper's {name} estimate (> 0)"),
+    ([f"damper_upper.{n}" for n in DAMPER_NAMES], "damper_upper_bounds", DAMPER_UNITS,
+     "Projection: upper bound of the damper's {name} estimate"),
+    ([f"structure_initial[{i}]" for i in range(1, 6)], "structure_initial_estimates", STRUCTURE_UNITS,
+     "Initial estimate of theta_S[{i}] = {theta}"),
+    ([f"structure_lower[{i}]" for i in range(1, 6)], "structure_lower_bounds", STRUCTURE_UNITS,
+     "Projection: lower bound of theta_S[{i}] = {theta}"),
+    ([f"structure_upper[{i}]" for i in range(1, 6)], "structure_upper_bounds", STRUCTURE_UNITS,
+     "Projection: upper bound of theta_S[{i}] = {theta}"),
+)
+
+
+def default_config(n_stories: int) -> "law.ControllerConfig":
+    """ControllerConfig defaults, with the nominal structure sized for ``n_stories``."""
+    base = law.ControllerConfig()
+    if n_stories == 3:
+        return base
+    nominal = sfm.default_params(n_stories)
+    theta = law.structure_theta(nominal)
+    return dataclasses.replace(
+        base, nominal_masses_kg=nominal.masses_kg, nominal_stiffnesses_N_per_m=nominal.stiffnesses_N_per_m,
+        nominal_damping_N_s_per_m=nominal.damping_N_s_per_m, structure_initial_estimates=theta,
+        structure_lower_bounds=law.projection_band(theta, law.STRUCTURE_BAND)[0],
+        structure_upper_bounds=law.projection_band(theta, law.STRUCTURE_BAND)[1])
+
+
+def input_names(n_stories: int) -> list:
+    return (["displacement[1]", "displacement[2]", "velocity[1]", "velocity[2]", "ground_acceleration",
+             "damper_force"] + [f"absolute_acceleration[{i}]" for i in range(1, n_stories + 1)])
+
+
+def variable_table(n_stories: int) -> list:
+    """The FMU's variables, in value-reference order (the one place each is described)."""
+    V = fmi.VarSpec
+    cfg = default_config(n_stories)
+    floors = range(1, n_stories + 1)
+    table = [
+        V("displacement[1]", "input", "m", "Floor 1 displacement relative to the ground (the damper stroke)"),
+        V("displacement[2]", "input", "m", "Floor 2 displacement relative to the ground"),
+        V("velocity[1]", "input", "m/s", "Floor 1 velocity relative to the ground (the damper velocity)"),
+        V("velocity[2]", "input", "m/s", "Floor 2 velocity relative to the ground"),
+        V("ground_acceleration", "input", "m/s2", "Ground acceleration xg''"),
+        V("damper_force", "input", "N", "Measured damper force (produced with the previous voltage)"),
+    ]
+    table += [V(f"absolute_acceleration[{i}]", "input", "m/s2",
+                f"Absolute acceleration of floor {i} (used by the clipped-optimal strategy)") for i in floors]
+    table += [V("strategy", "parameter", "1",
+                f"Control strategy [-]: {law.STRATEGY_PASSIVE} = passive (constant passive_voltage), "
+                f"{law.STRATEGY_ADAPTIVE} = fully adaptive (the paper), "
+                f"{law.STRATEGY_CLIPPED_OPTIMAL} = clipped-optimal (Dyke et al. 1996)", cfg.strategy, type="Integer")]
+    table += [V("identification.a0_sensitivity", "parameter", "1",
+                "1 = the a0 regressor uses the total derivative of the observer state (default; "
+                "see fmus/controller/README.md), 0 = the paper's literal regressor -|x'| z_hat [-]",
+                int(cfg.a0_sensitivity), type="Integer")]
+    table += [V(name, "parameter", unit, text, getattr(cfg, field)) for name, field, unit, text in SCALARS]
+    for names, field, units, text in VECTORS:
+        values = getattr(cfg, field)
+        for i, (name, unit) in enumerate(zip(names, units)):
+            desc = text.format(i=i + 1, name=DAMPER_NAMES[i], theta=STRUCTURE_TEXT[i])
+            table.append(V(name, "parameter", unit, desc, values[i]))
+    table += [V(f"nominal.mass[{i}]", "parameter", "kg", f"Clipped-optimal nominal model: mass of floor {i}",
+                cfg.nominal_masses_kg[i - 1]) for i in floors]
+    table += [V(f"nominal.stiffness[{i}]", "parameter", "N/m", f"Clipped-optimal nominal model: stiffness of story {i}",
+                cfg.nominal_stiffnesses_N_per_m[i - 1]) for i in floors]
+    table += [V(f"nominal.damping[{i}]", "parameter", "N.s/m", f"Clipped-optimal nominal model: damping of story {i}",
+                cfg.nominal_damping_N_s_per_m[i - 1]) for i in floors]
+    table += [
+        V("voltage", "output", "V", "Damper voltage for [t_k, t_k+1), computed from the inputs at t_k; in [0, v_max]"),
+        V("command_force", "output", "N", "Command force fc of the last sample (0 in the passive strategy)"),
+        V("estimated_force", "output", "N", "Force predicted by the identified LuGre model at the last sample"),
+        V("identification_error", "output", "N", "Identification error eps = estimated_force - damper_force"),
+        V("observer_state", "output", "m", "Observer state z_hat of the identified LuGre model"),
+    ]
+    table += [V(f"damper_estimate.{n}", "output", u, f"Current estimate of the damper's {n}")
+              for n, u in zip(DAMPER_NAMES, DAMPER_UNITS)]
+    table += [V(f"structure_estimate[{i}]", "output", u, f"Current estimate of theta_S[{i}] = {t}")
+              for i, (t, u) in enumerate(zip(STRUCTURE_TEXT, STRUCTURE_UNITS), start=1)]
+    table += [
+        V("reference_error", "output", "m/s", "Reference error xi = x1' + q of the adaptive reference controller"),
+        V("sensor_saturation_count", "output", "1",
+          "Number of measurements saturated to the sensor ranges so far [-]", type="Integer"),
+    ]
+    return table
+
+
+class MRController(Fmi2Slave):
+    """Fully adaptive MR-damper controller (adaptive inverse + adaptive reference) and baselines."""
+
+    author = "mr-cosim developers"
+    description = ("Sampled MR-damper controller: passive, fully adaptive (adaptive inverse control of the "
+                   "damper + adaptive reference control of floor 1) or clipped-optimal (H2/LQG); voltage output")
+    version = "0.1.0"
+    license = "MIT"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        options = fmi.read_build_options(kwargs.get("resources"))
+        self.n_stories = n = int(options.get("n_stories", 3))
+        self.table = variable_table(n)
+        self.w = fmi.Wiring(self, self.table)
+        w = self.w
+        self._in = w.indices(input_names(n))
+        self._out = w.indices(["voltage", "command_force", "estimated_force", "identification_error",
+                               "observer_state"] + [f"damper_estimate.{d}" for d in DAMPER_NAMES]
+                              + [f"structure_estimate[{i}]" for i in range(1, 6)] + ["reference_error"])
+        self._sat = w.index["sensor_saturation_count"]
+        self.law = None
+        self._checked_h = None
+
+    def _config(self):
+        w = self.w
+        sensitivity = w.get("identification.a0_sensitivity")
+        if sensitivity not in (0, 1):
+            raise ValueError(f"identification.a0_sensitivity = {sensitivity!r}: must be 0 or 1")
+        kwargs = {"strategy": w.get("strategy"), "a0_sensitivity": bool(sensitivity)}
+        for name, field, _, _ in SCALARS:
+            kwargs[field] = w.get(name)
+        for names, field, _, _ in VECTORS:
+            kwargs[field] = tuple(w.get(name) for name in names)
+        floors = range(1, self.n_stories + 1)
+        kwargs["nominal_masses_kg"] = tuple(w.get(f"nominal.mass[{i}]") for i in floors)
+        kwargs["nominal_stiffnesses_N_per_m"] = tuple(w.get(f"nominal.stiffness[{i}]") for i in floors)
+        kwargs["nominal_damping_N_s_per_m"] = tuple(w.get(f"nominal.damping[{i}]") for i in floors)
+        return dataclasses.replace(default_config(self.n_stories), **kwargs)
+
+    def exit_initialization_mode(self):
+        def init():
+            self.law = law.MRControllerLaw(self._config(), self.n_stories)
+            self.w.initialized = True
+
+        if not self.w.guarded("parameter check", init):
+            self.w.latch("invalid parameters: see the previous message; every step will be rejected")
+
+    def do_step(self, current_time, step_size):
+        w = self.w
+        if w.error is not None:
+            return w.discard(w.error)
+        msg = w.check_step_size(step_size) or w.check_inputs(self._in)
+        if msg:
+            return w.discard(msg)
+        if step_size != self._checked_h:
+            try:
+                law.validate_step_size(self.law.config, step_size)
+            except ValueError as exc:
+                return w.discard(f"step rejected: {exc}")
+            self._checked_h = step_size
+        v = w.values
+        i = self._in
+        ctl = self.law
+        before = ctl.get_state()
+
+        def step():
+            ctl.step(v[i[0]], v[i[1]], v[i[2]], v[i[3]], v[i[4]], v[i[5]], [v[j] for j in i[6:]], step_size)
+            outs = ((ctl.voltage_V, ctl.command_force_N, ctl.estimated_force_N, ctl.identification_error_N,
+                     ctl.z_hat_m) + tuple(ctl.damper_estimates) + tuple(ctl.theta_S_hat) + (ctl.xi_m_per_s,))
+            if not all(fmi.finite(x) for x in outs):
+                ctl.set_state(before)
+                return w.discard(f"step at t = {current_time!r} s: the control law produced a non-finite value "
+                                 "(step rejected, state unchanged)")
+            for j, x in zip(self._out, outs):
+                v[j] = x
+            v[self._sat] = ctl.saturation_count
+            return True
+
+        ok = w.guarded(f"step at t = {current_time!r} s", step)
+        if not ok and ctl.get_state() != before:
+            w.guarded("restoring the state of the rejected step", lambda: ctl.set_state(before))
+        return ok
+
+    def _get_fmu_state(self):
+        return self.w.get_state(self.law.get_state() if self.law is not None else ())
+
+    def _set_fmu_state(self, state):
+        def restore():
+            hidden = self.w.set_state(state)
+            if self.law is not None and hidden:
+                self.law.set_state(hidden)
+
+        self.w.guarded("restoring the FMU state", restore)
+
+    def to_xml(self, model_options=None):
+        root = super().to_xml(model_options or {})
+        return fmi.finish_model_description(root, self.table, DEFAULT_STEP_S)

@@ -1,0 +1,1282 @@
+"""Controller physics of MRController.fmu: a sampled digital controller for the MR damper.
+
+Three strategies (DESIGN.md sections 1-2), selected by :attr:`ControllerConfig.strategy`:
+
+1. ``STRATEGY_PASSIVE``: a constant voltage (passive-off at 0 V, passive-on at a fixed voltage).
+2. ``STRATEGY_ADAPTIVE``: the paper's fully adaptive scheme. The adaptive reference controller
+   (paper eqs 9-13, regressor corrected in DESIGN.md sec 2) gives the command force ``fc``; the
+   adaptive inverse controller (paper eq 7, corrected) turns ``fc`` into the voltage through the
+   identified LuGre model.
+3. ``STRATEGY_CLIPPED_OPTIMAL``: Dyke, Spencer, Sain & Carlson (1996): an H2/LQG controller
+   designed on the nominal structure gives ``fc``; ``v = Vmax H((fc - f) f)``.
+
+The adaptive identification of the damper (paper eqs 4-6: observer of ``z`` and normalised
+gradient law) runs in every strategy, on the voltage actually applied.
+
+Sampling (DESIGN.md sec 4). :meth:`MRControllerLaw.step` is called once per communication step
+with the measurements sampled at ``t_k``; it returns the voltage ``v_k`` held over
+``[t_k, t_k+1)`` and advances every internal state (observer ``z_hat``, estimates, reference
+filter ``q``, Kalman filter) to ``t_k+1``. The measured force ``f_k`` was produced with the
+previous voltage ``v_k-1``, which is therefore the voltage in the regressor of the
+identification error at ``t_k``. The derivations of every discretisation and of the step-size
+limits are in ``fmus/controller/README.md``.
+
+Per-step code uses plain Python floats and :mod:`math` (a numpy scalar operation costs ~1 us);
+the clipped-optimal strategy uses one small numpy mat-vec. This module never imports pythonfmu.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+from scipy import linalg
+
+from ..damper import mr_damper_models as dm
+from ..structure import shear_frame_models as sfm
+
+__all__ = [
+    "STRATEGY_PASSIVE",
+    "STRATEGY_ADAPTIVE",
+    "STRATEGY_CLIPPED_OPTIMAL",
+    "STRATEGY_NAMES",
+    "DESIGN_STEP_S",
+    "ControllerConfig",
+    "validate_step_size",
+    "step_size_limits",
+    "theta_from_physical",
+    "physical_from_theta",
+    "observer_z_step",
+    "inverse_voltage",
+    "clipped_optimal_voltage",
+    "LQGDesign",
+    "design_lqg",
+    "discretize_kalman",
+    "MRControllerLaw",
+]
+
+STRATEGY_PASSIVE = 1
+STRATEGY_ADAPTIVE = 2
+STRATEGY_CLIPPED_OPTIMAL = 3
+#: Strategy code -> name (the FMU's enumeration).
+STRATEGY_NAMES = {
+    STRATEGY_PASSIVE: "passive",
+    STRATEGY_ADAPTIVE: "adaptive",
+    STRATEGY_CLIPPED_OPTIMAL: "clipped_optimal",
+}
+
+#: The project's default communication step [s] (DESIGN.md sec 4); the defaults below are
+#: chosen to satisfy every discrete step-size limit at this step with a margin of 2.
+DESIGN_STEP_S = 1e-3
+
+
+# --------------------------------------------------------------------------------------------
+# defaults derived from the other sub-packages' presets (computed once, at import)
+# --------------------------------------------------------------------------------------------
+def _damper_physical(p: "dm.LuGreParams") -> tuple:
+    return (float(p.sigma_a_N_per_m), float(p.sigma_0_N_per_m_V), float(p.a0_per_m),
+            float(p.sigma_2_N_s_per_m), float(p.sigma_b_N_s_per_m_V))
+
+
+def structure_theta(p: "sfm.ShearFrameParams") -> tuple:
+    """``theta_S = (k1+k2, -k2, c1+c2, -c2, m1)`` of a shear frame (DESIGN.md sec 2)."""
+    k = p.stiffnesses_N_per_m
+    c = p.damping_N_s_per_m
+    k2 = k[1] if len(k) > 1 else 0.0
+    c2 = c[1] if len(c) > 1 else 0.0
+    return (k[0] + k2, -k2, c[0] + c2, -c2, float(p.masses_kg[0]))
+
+
+_NOMINAL_DAMPER = dm.PRESETS["lugre_fit_spencer"]
+_NOMINAL_STRUCTURE = sfm.dyke1996_params()
+_V_MAX_DEFAULT = float(dm.V_MAX_SPENCER_V)
+
+#: Projection band of the damper estimates around the nominal model: [1/5, 5] x nominal.
+DAMPER_BAND = 5.0
+#: Projection band of the structure estimates around the nominal structure: [1/2, 2] x nominal.
+STRUCTURE_BAND = 2.0
+
+_DEFAULT_DAMPER_EST = _damper_physical(_NOMINAL_DAMPER)
+_DEFAULT_S1 = float(_NOMINAL_DAMPER.sigma_1_N_s_per_m)
+_DEFAULT_DAMPER_LO = tuple(v / DAMPER_BAND for v in _DEFAULT_DAMPER_EST)
+_DEFAULT_DAMPER_HI = tuple(v * DAMPER_BAND for v in _DEFAULT_DAMPER_EST)
+
+_DEFAULT_STRUCT_EST = structure_theta(_NOMINAL_STRUCTURE)
+
+
+def projection_band(values: Sequence[float], factor: float) -> tuple:
+    """``(lower, upper)`` bounds ``value / factor .. value * factor`` keeping each sign."""
+    lo, hi = [], []
+    for v in values:
+        a, b = (v / factor, v * factor) if v >= 0.0 else (v * factor, v / factor)
+        lo.append(a)
+        hi.append(b)
+    return tuple(lo), tuple(hi)
+
+
+_DEFAULT_STRUCT_LO, _DEFAULT_STRUCT_HI = projection_band(_DEFAULT_STRUCT_EST, STRUCTURE_BAND)
+
+#: Default reference model: floor 1 as a heavily damped oscillator at the nominal fundamental
+#: frequency (README "Reference controller defaults").
+_DEFAULT_OMEGA = float(2.0 * math.pi * sfm.natural_frequencies_hz(_NOMINAL_STRUCTURE)[0])
+
+
+# --------------------------------------------------------------------------------------------
+# small helpers (construction time)
+# --------------------------------------------------------------------------------------------
+def _fail(name: str, value, unit: str, rule: str) -> ValueError:
+    u = f" {unit}" if unit else ""
+    return ValueError(f"{name} = {value!r}{u}: {rule}")
+
+
+def _real(name: str, value, unit: str = "") -> float:
+    if isinstance(value, bool):
+        raise _fail(name, value, unit, "must be a real number")
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        raise _fail(name, value, unit, "must be a real number") from None
+    if not math.isfinite(f):
+        raise _fail(name, value, unit, "must be finite")
+    return f
+
+
+def _vector(name: str, values, n: int, unit: str = "") -> tuple:
+    try:
+        seq = tuple(values)
+    except TypeError:
+        raise _fail(name, values, unit, f"must be a sequence of {n} numbers") from None
+    if len(seq) != n:
+        raise _fail(name, values, unit, f"must have {n} entries")
+    return tuple(_real(f"{name}[{i}]", v, unit) for i, v in enumerate(seq))
+
+
+def _float_tuple(name: str, values, unit: str = "") -> tuple:
+    try:
+        seq = tuple(values)
+    except TypeError:
+        raise _fail(name, values, unit, "must be a sequence of numbers") from None
+    return tuple(_real(f"{name}[{i}]", v, unit) for i, v in enumerate(seq))
+
+
+_DAMPER_UNITS = ("N/m", "N/(m V)", "1/m", "N s/m", "N s/(m V)")
+_DAMPER_NAMES = ("sigma_a", "sigma_0", "a0", "sigma_2", "sigma_b")
+_STRUCT_UNITS = ("N/m", "N/m", "N s/m", "N s/m", "kg")
+_STRUCT_NAMES = ("k1+k2", "-k2", "c1+c2", "-c2", "m1")
+
+
+def theta_from_physical(physical: Sequence[float], sigma_1_N_s_per_m: float) -> tuple:
+    """``theta_M = (sa, s0, s1 a0, s1 + s2, sb)`` from ``(sa, s0, a0, s2, sb)`` (paper eq 3)."""
+    sa, s0, a0, s2, sb = (float(v) for v in physical)
+    s1 = float(sigma_1_N_s_per_m)
+    return (sa, s0, s1 * a0, s1 + s2, sb)
+
+
+def physical_from_theta(theta: Sequence[float], sigma_1_N_s_per_m: float) -> tuple:
+    """``(sa, s0, a0, s2, sb)`` from ``theta_M`` with s1 fixed: ``a0 = theta3/s1``,
+    ``s2 = theta4 - s1`` (DESIGN.md sec 2)."""
+    t1, t2, t3, t4, t5 = (float(v) for v in theta)
+    s1 = float(sigma_1_N_s_per_m)
+    return (t1, t2, t3 / s1, t4 - s1, t5)
+
+
+#: Reference motion of the balanced coordinates: the paper's identification test (Fig. 3),
+#: a 1.5 cm sinusoid at 2.5 Hz, at half the maximum voltage.
+BALANCE_AMPLITUDE_M = 0.015
+BALANCE_FREQUENCY_HZ = 2.5
+
+
+def balanced_coordinate_scale(params: "dm.LuGreParams", v_max_V: float,
+                              dt_s: float = DESIGN_STEP_S) -> tuple:
+    """Scale ``S`` of the balanced identification coordinates ``theta_M = S vartheta``.
+
+    Runs the LuGre model ``params`` over two periods of ``x = A sin(2 pi f t)`` (A = 1.5 cm,
+    f = 2.5 Hz, the paper's identification test) at ``v = v_max/2`` with the exact z update and
+    takes, over the second period, ``rms_i = rms(phi_i)`` of the regressor entries and
+    ``F_ref = sqrt(mean_i rms(theta_i phi_i)^2)``; ``S_i = F_ref / rms_i``. Then every entry of
+    ``psi = S phi`` [N] has the RMS ``F_ref`` on that test, whatever the spread of the raw
+    entries (1e-5 m for z to 1e-1 m/s for x' with the Spencer-sized fit). Construction time only.
+    """
+    th = params.theta()
+    a0 = params.a0_per_m
+    w = 2.0 * math.pi * BALANCE_FREQUENCY_HZ
+    n = int(round(1.0 / (BALANCE_FREQUENCY_HZ * dt_s)))
+    v = 0.5 * v_max_V
+    z = 0.0
+    acc = [0.0] * 5
+    for k in range(2 * n):
+        xd = BALANCE_AMPLITUDE_M * w * math.cos(w * k * dt_s)
+        if k >= n:
+            ph = dm.lugre_regressor(z, xd, v)
+            for i in range(5):
+                acc[i] += ph[i] * ph[i]
+        z = dm.lugre_z_step(z, xd, a0, dt_s)
+    rms = [math.sqrt(a / n) for a in acc]
+    f_ref = math.sqrt(sum((th[i] * rms[i]) ** 2 for i in range(5)) / 5.0)
+    return tuple(f_ref / r for r in rms)
+
+
+# --------------------------------------------------------------------------------------------
+# configuration
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Every setting of :class:`MRControllerLaw` (value, unit, meaning, source / why).
+
+    Defaults marked "(derived)" are computed at import from the damper preset
+    ``PRESETS["lugre_fit_spencer"]`` (the controller's nominal damper model, ``dm``) and from
+    ``dyke1996_params()`` (the nominal structure, ``sfm``); ``fmus/controller/README.md``
+    gives the numbers and the reasoning in full.
+
+    Strategy and voltage
+    --------------------
+    strategy : int, default 2 (``STRATEGY_ADAPTIVE``)
+        1 passive, 2 adaptive (the paper), 3 clipped-optimal (Dyke et al. 1996).
+    passive_voltage_V : float, default 1.0 V
+        Voltage of the passive strategy, clipped to ``[0, v_max_V]`` at run time; must be
+        finite and >= 0. 1.0 V is the paper's "fixed voltage 1.0 [V]" comparison (Fig. 5).
+    v_max_V : float, default 2.25 V
+        Saturation voltage of the damper driver (Spencer et al. 1997; DESIGN.md sec 3).
+
+    Reference controller (paper eqs 9-13, DESIGN.md sec 2)
+    -------------------------------------------------------
+    zeta : float, default 0.5 [-]
+        Damping ratio of the reference model ``x1'' + 2 zeta w x1' + w^2 x1 = -xg''``.
+        Heavily damped so that the command asks mostly for dissipation (README).
+    omega_rad_per_s : float, default (derived) ~34.2 rad/s
+        Natural frequency of the reference model: the nominal structure's fundamental
+        frequency (5.44 Hz for Dyke 1996), so that fc mainly adds damping to the first mode.
+    kappa_N_s_per_m : float, default 1000 N s/m
+        Feedback gain on the reference error ``xi``: error time constant ``m1/kappa``
+        ~0.1 s (m1 = 98.3 kg), fast against the excitation envelope and 200x below the
+        discrete limit ``h kappa < 2 m1`` at 1 ms.
+    P_diag : 5 floats, default ``p * theta_S0**2`` with p = 1e-3 1/(N m) (derived)
+        Adaptation gains of eq 13, ``theta_S_hat' = -P phi_S xi`` [units of theta_i^2 per N m].
+        Scaled by the squared nominal parameters so that every entry adapts at the same
+        relative rate (README "Reference adaptation").
+    structure_initial_estimates : 5 floats, default (derived) Dyke 1996
+        ``theta_S_hat(0) = (k1+k2 [N/m], -k2 [N/m], c1+c2 [N s/m], -c2 [N s/m], m1 [kg])``.
+    structure_lower_bounds, structure_upper_bounds : 5 floats, default (derived)
+        Projection box of ``theta_S_hat``: nominal / 2 .. nominal x 2 (sign kept).
+
+    Damper identification and observer (paper eqs 4-6)
+    -------------------------------------------------
+    sigma_1_N_s_per_m : float, default (derived) s1 of the nominal damper
+        The fixed, known s1 (DESIGN.md sec 2); only five combinations are identifiable.
+    damper_initial_estimates : 5 floats, default (derived) the nominal damper
+        ``(sa [N/m], s0 [N/(m V)], a0 [1/m], s2 [N s/m], sb [N s/(m V)])``.
+    damper_lower_bounds, damper_upper_bounds : 5 floats, default (derived)
+        Projection box of the physical estimates, nominal / 5 .. nominal x 5 (a band of one
+        decade and a half around the fit; keeps every estimate > 0, so a0_hat > 0, the
+        observer stable and ``|z_hat| <= 1/a0_min``).
+    damper_coordinate_nominal : 5 floats or None, default None (= damper_initial_estimates)
+        Physical ``(sa, s0, a0, s2, sb)`` (all > 0) of the model that fixes the identification
+        coordinates ``theta_M = S vartheta`` (README "Balanced coordinates"): ``S_i =
+        F_ref / rms(phi_i)`` over the paper's identification test (1.5 cm, 2.5 Hz sinusoid at
+        ``v_max/2``) of this model, ``F_ref`` the RMS of its five term forces; the gradient law
+        runs on ``vartheta`` with the regressor ``psi = S phi`` [N], every entry of which has the
+        same RMS ``F_ref`` on that test. Removes the 1e-5..1e-1 spread of the raw entries and
+        gives every parameter the same share of the normalised gain.
+    a0_sensitivity : bool, default True
+        Use the total derivative ``d f_hat / d theta3 = -|x'| z_hat + g w / s1`` as the
+        regressor of theta3 (``g = df_hat/dz_hat``, ``w = dz_hat/da0_hat`` propagated with the
+        observer), because ``z_hat`` depends on ``a0_hat``. False: the paper's
+        ``-|x'| z_hat``, with which a0_hat diverged in the matched tests (README
+        "Why the a0 sensitivity").
+    Gamma_diag : 5 floats, default (1000,)*5 1/s
+        Gains of eq 5 in the balanced coordinates. ``h max(Gamma) < 2`` is the discrete limit
+        (README "Gain limit"); 1000 1/s gives ``h Gamma = 1`` at 1 ms (margin 2).
+    lambda1 : float, default 0.0 1/s; lambda2 : float, default 0.0 [-]
+        Eq 6 ``Gamma' = l1 Gamma - l2 Gamma psi_N psi_N^T Gamma`` (l1 >= 0, 0 <= l2 < 2). Both
+        0: constant Gamma (the paper's practice).
+    Gamma_trace_max : float or None, default None (= sum(Gamma_diag))
+        With eq 6 active, Gamma is rescaled so that its trace never exceeds this [1/s]
+        (constant-trace cap against wind-up); then ``h trace_max < 2`` is the gain limit.
+    mu : float, default 1.0 N^2
+        Normalisation ``N = sqrt(mu + psi . psi)`` (the paper's rho; DESIGN renames it mu).
+        1 N^2 = (1 N)^2: below ~1 N of force contributions adaptation is slowed.
+    observer_gain_L : float, default 0.0 m/(N s)
+        L of eq 4, ``0 <= L <= 1/s1``. 0: the observer is the identified model itself, for
+        which the a0 sensitivity is exact (README "Observer"). At run time the effective gain
+        is capped at ``1 / (h (sa_hat + s0_hat v))``, which keeps the sampled observer's error
+        multiplier in [0, 1).
+    delta : float, default 1.0 N/V
+        Regularisation of eq 7: ``d(q) = q`` if ``|q| >= delta`` else ``delta sign(q)``
+        (sign(0) = +1). 1 N/V: a voltage authority below 2.25 N (0.15 % of the ~1.5 kN
+        capacity) is treated as none.
+
+    Clipped-optimal (Dyke et al. 1996)
+    ----------------------------------
+    nominal_masses_kg, nominal_stiffnesses_N_per_m, nominal_damping_N_s_per_m : tuples
+        Nominal structure of the H2/LQG design, default Dyke et al. (1996) (sfm).
+    lqg_accel_weight_s4_per_m2 : float, default 1e6 s^4/m^2
+        Weight q on each absolute floor acceleration in ``J = E[q |xa''|^2 + r f^2]``.
+    lqg_force_weight_per_N2 : float, default 1.0 1/N^2
+        Weight r on the control force. With q/r = 1e6 N^2 s^4/m^2 the LQG command with an
+        ideal actuator peaks at ~1.2 kN under the default benchmark (El Centro compressed 5x),
+        within the damper's 1-1.5 kN (README "Clipped-optimal weights").
+    lqg_ground_accel_intensity_m2_per_s3 : float, default 1.0 m^2/s^3
+        Intensity W of the white ground acceleration (process noise) of the Kalman filter.
+    lqg_accel_noise_intensity_m2_per_s3 : float, default 0.04 m^2/s^3
+        Intensity of each accelerometer's noise: W/25, the ratio used in the acceleration
+        feedback designs of Dyke et al. (as commonly reproduced; not checked here).
+    lqg_disp_noise_intensity_m2_s : float, default (derived) 0.04 / w1^4 m^2 s
+        Intensity of the displacement sensor's noise: the accelerometer value divided by
+        ``w1^4`` (w1 the nominal fundamental frequency), i.e. the same signal-to-noise ratio
+        for first-mode motion.
+
+    Sensor ranges (input saturation)
+    --------------------------------
+    max_abs_displacement_m : 1.0 m; max_abs_velocity_m_per_s : 10.0 m/s;
+    max_abs_accel_m_per_s2 : 1000.0 m/s^2; max_abs_force_N : 1e6 N
+        Measurements are saturated to these ranges, as an ADC does, so that finite but absurd
+        inputs cannot overflow the arithmetic (every product stays finite). Values far beyond
+        any laboratory or building motion; the saturation is counted.
+
+    Raises
+    ------
+    ValueError
+        Naming the field, the value and the rule.
+    """
+
+    strategy: int = STRATEGY_ADAPTIVE
+    passive_voltage_V: float = 1.0
+    v_max_V: float = _V_MAX_DEFAULT
+    # reference controller
+    zeta: float = 0.5
+    omega_rad_per_s: float = _DEFAULT_OMEGA
+    kappa_N_s_per_m: float = 1000.0
+    P_diag: tuple = tuple(1e-3 * v * v for v in _DEFAULT_STRUCT_EST)
+    structure_initial_estimates: tuple = _DEFAULT_STRUCT_EST
+    structure_lower_bounds: tuple = _DEFAULT_STRUCT_LO
+    structure_upper_bounds: tuple = _DEFAULT_STRUCT_HI
+    # damper identification
+    sigma_1_N_s_per_m: float = _DEFAULT_S1
+    damper_initial_estimates: tuple = _DEFAULT_DAMPER_EST
+    damper_lower_bounds: tuple = _DEFAULT_DAMPER_LO
+    damper_upper_bounds: tuple = _DEFAULT_DAMPER_HI
+    damper_coordinate_nominal: Optional[tuple] = None
+    a0_sensitivity: bool = True
+    Gamma_diag: tuple = (1000.0,) * 5
+    lambda1: float = 0.0
+    lambda2: float = 0.0
+    Gamma_trace_max: Optional[float] = None
+    mu: float = 1.0
+    observer_gain_L: float = 0.0
+    delta: float = 1.0
+    # clipped-optimal
+    nominal_masses_kg: tuple = _NOMINAL_STRUCTURE.masses_kg
+    nominal_stiffnesses_N_per_m: tuple = _NOMINAL_STRUCTURE.stiffnesses_N_per_m
+    nominal_damping_N_s_per_m: tuple = _NOMINAL_STRUCTURE.damping_N_s_per_m
+    lqg_accel_weight_s4_per_m2: float = 1e6
+    lqg_force_weight_per_N2: float = 1.0
+    lqg_ground_accel_intensity_m2_per_s3: float = 1.0
+    lqg_accel_noise_intensity_m2_per_s3: float = 0.04
+    lqg_disp_noise_intensity_m2_s: float = 0.04 / _DEFAULT_OMEGA ** 4
+    # sensor ranges
+    max_abs_displacement_m: float = 1.0
+    max_abs_velocity_m_per_s: float = 10.0
+    max_abs_accel_m_per_s2: float = 1000.0
+    max_abs_force_N: float = 1e6
+
+    def __post_init__(self) -> None:  # noqa: C901 (one rule per field, read top to bottom)
+        c = "ControllerConfig."
+        st = self.strategy
+        if (isinstance(st, bool) or not isinstance(st, (int, np.integer))
+                or int(st) not in STRATEGY_NAMES):
+            raise _fail(c + "strategy", st, "",
+                        f"must be one of {sorted(STRATEGY_NAMES)} ({STRATEGY_NAMES})")
+        object.__setattr__(self, "strategy", int(st))
+
+        def pos(name, unit, strict=True):
+            v = _real(c + name, getattr(self, name), unit)
+            if strict and not v > 0.0:
+                raise _fail(c + name, v, unit, "must be finite and > 0")
+            if not strict and not v >= 0.0:
+                raise _fail(c + name, v, unit, "must be finite and >= 0")
+            object.__setattr__(self, name, v)
+            return v
+
+        if not isinstance(self.a0_sensitivity, (bool, np.bool_)):
+            raise _fail(c + "a0_sensitivity", self.a0_sensitivity, "", "must be True or False")
+        object.__setattr__(self, "a0_sensitivity", bool(self.a0_sensitivity))
+        pos("passive_voltage_V", "V", strict=False)
+        pos("v_max_V", "V")
+        pos("zeta", "")
+        pos("omega_rad_per_s", "rad/s")
+        pos("kappa_N_s_per_m", "N s/m")
+        s1 = pos("sigma_1_N_s_per_m", "N s/m")
+        pos("mu", "N^2")
+        pos("delta", "N/V")
+        pos("lambda1", "1/s", strict=False)
+        l2 = pos("lambda2", "", strict=False)
+        if not l2 < 2.0:
+            raise _fail(c + "lambda2", l2, "", "must satisfy 0 <= lambda2 < 2 (paper eq 6)")
+        L = pos("observer_gain_L", "m/(N s)", strict=False)
+        if not L <= 1.0 / s1:
+            raise _fail(c + "observer_gain_L", L, "m/(N s)",
+                        f"must satisfy 0 <= L <= 1/sigma_1 = {1.0 / s1!r} (paper eq 4: the "
+                        "observer error rate a0|x'|(1 - L s1) + L(sa + s0 v) must stay >= 0)")
+        for name, unit in (("max_abs_displacement_m", "m"), ("max_abs_velocity_m_per_s", "m/s"),
+                           ("max_abs_accel_m_per_s2", "m/s^2"), ("max_abs_force_N", "N")):
+            v = pos(name, unit)
+            if not v <= 1e12:
+                raise _fail(c + name, v, unit, "must be <= 1e12 (a sensor range, kept far "
+                            "from float overflow)")
+
+        # ---- vectors with gains
+        P = _vector(c + "P_diag", self.P_diag, 5)
+        for i, v in enumerate(P):
+            if not v >= 0.0:
+                raise _fail(f"{c}P_diag[{i}]", v, "", "must be finite and >= 0")
+        object.__setattr__(self, "P_diag", P)
+        G = _vector(c + "Gamma_diag", self.Gamma_diag, 5, "1/s")
+        for i, v in enumerate(G):
+            if not v >= 0.0:
+                raise _fail(f"{c}Gamma_diag[{i}]", v, "1/s", "must be finite and >= 0")
+        object.__setattr__(self, "Gamma_diag", G)
+        if self.Gamma_trace_max is not None:
+            tm = pos("Gamma_trace_max", "1/s")
+            if not tm >= sum(G):
+                raise _fail(c + "Gamma_trace_max", tm, "1/s",
+                            f"must be >= sum(Gamma_diag) = {sum(G)!r} (the initial trace)")
+
+        # ---- structure estimates and bounds
+        est = _vector(c + "structure_initial_estimates", self.structure_initial_estimates, 5)
+        lo = _vector(c + "structure_lower_bounds", self.structure_lower_bounds, 5)
+        hi = _vector(c + "structure_upper_bounds", self.structure_upper_bounds, 5)
+        for i in range(5):
+            if not lo[i] <= est[i] <= hi[i]:
+                raise _fail(f"{c}structure_initial_estimates[{i}] ({_STRUCT_NAMES[i]})", est[i],
+                            _STRUCT_UNITS[i],
+                            f"must lie within the bounds [{lo[i]!r}, {hi[i]!r}]")
+        if not lo[4] > 0.0:
+            raise _fail(c + "structure_lower_bounds[4] (m1)", lo[4], "kg",
+                        "must be > 0 (a floor mass; it also sets the limit h kappa < 2 m1)")
+        object.__setattr__(self, "structure_initial_estimates", est)
+        object.__setattr__(self, "structure_lower_bounds", lo)
+        object.__setattr__(self, "structure_upper_bounds", hi)
+
+        # ---- damper estimates and bounds (physical)
+        dest = _vector(c + "damper_initial_estimates", self.damper_initial_estimates, 5)
+        dlo = _vector(c + "damper_lower_bounds", self.damper_lower_bounds, 5)
+        dhi = _vector(c + "damper_upper_bounds", self.damper_upper_bounds, 5)
+        for i in range(5):
+            nm = f"{c}damper_lower_bounds[{i}] ({_DAMPER_NAMES[i]})"
+            if i == 2:
+                if not dlo[i] > 0.0:
+                    raise _fail(nm, dlo[i], _DAMPER_UNITS[i], "must be > 0 (a0_hat > 0 keeps the "
+                                "observer stable and bounds |z_hat| by 1/a0_min)")
+            elif not dlo[i] >= 0.0:
+                raise _fail(nm, dlo[i], _DAMPER_UNITS[i], "must be >= 0 (a passive device)")
+            if not dlo[i] <= dest[i] <= dhi[i]:
+                raise _fail(f"{c}damper_initial_estimates[{i}] ({_DAMPER_NAMES[i]})", dest[i],
+                            _DAMPER_UNITS[i],
+                            f"must lie within the bounds [{dlo[i]!r}, {dhi[i]!r}]")
+        object.__setattr__(self, "damper_initial_estimates", dest)
+        object.__setattr__(self, "damper_lower_bounds", dlo)
+        object.__setattr__(self, "damper_upper_bounds", dhi)
+        if self.damper_coordinate_nominal is None:
+            for i, v in enumerate(dest):
+                if not v > 0.0:
+                    raise _fail(f"{c}damper_initial_estimates[{i}] ({_DAMPER_NAMES[i]})", v,
+                                _DAMPER_UNITS[i], "must be > 0 when damper_coordinate_nominal "
+                                "is None (it then defines the identification coordinates); "
+                                "give damper_coordinate_nominal")
+        else:
+            sc = _vector(c + "damper_coordinate_nominal", self.damper_coordinate_nominal, 5)
+            for i, v in enumerate(sc):
+                if not v > 0.0:
+                    raise _fail(f"{c}damper_coordinate_nominal[{i}] ({_DAMPER_NAMES[i]})", v,
+                                _DAMPER_UNITS[i], "must be finite and > 0")
+            object.__setattr__(self, "damper_coordinate_nominal", sc)
+
+        # ---- nominal structure and LQG weights
+        nm_ = _float_tuple(c + "nominal_masses_kg", self.nominal_masses_kg, "kg")
+        nk = _float_tuple(c + "nominal_stiffnesses_N_per_m", self.nominal_stiffnesses_N_per_m,
+                          "N/m")
+        nc = _float_tuple(c + "nominal_damping_N_s_per_m", self.nominal_damping_N_s_per_m, "N s/m")
+        try:
+            sfm.ShearFrameParams(nm_, nk, nc)
+        except ValueError as e:
+            raise ValueError(f"{c}nominal structure: {e}") from None
+        object.__setattr__(self, "nominal_masses_kg", nm_)
+        object.__setattr__(self, "nominal_stiffnesses_N_per_m", nk)
+        object.__setattr__(self, "nominal_damping_N_s_per_m", nc)
+        pos("lqg_accel_weight_s4_per_m2", "s^4/m^2", strict=False)
+        pos("lqg_force_weight_per_N2", "1/N^2")
+        pos("lqg_ground_accel_intensity_m2_per_s3", "m^2/s^3")
+        pos("lqg_accel_noise_intensity_m2_per_s3", "m^2/s^3")
+        pos("lqg_disp_noise_intensity_m2_s", "m^2 s")
+
+    # ---- derived quantities (construction time only)
+    def theta_M0(self) -> tuple:
+        """Initial ``theta_M`` (paper eq 3) from the physical initial estimates."""
+        return theta_from_physical(self.damper_initial_estimates, self.sigma_1_N_s_per_m)
+
+    def theta_M_bounds(self) -> tuple:
+        """``(lower, upper)`` projection bounds in ``theta_M`` coordinates."""
+        s1 = self.sigma_1_N_s_per_m
+        return (theta_from_physical(self.damper_lower_bounds, s1),
+                theta_from_physical(self.damper_upper_bounds, s1))
+
+    def coordinate_nominal(self) -> tuple:
+        """Physical ``(sa, s0, a0, s2, sb)`` that fixes the balanced coordinates."""
+        return tuple(self.damper_initial_estimates if self.damper_coordinate_nominal is None
+                     else self.damper_coordinate_nominal)
+
+    def theta_M_scale(self) -> tuple:
+        """Scale ``S`` of the balanced coordinates ``theta_M = S vartheta`` [theta_i / 1]."""
+        sa, s0, a0, s2, sb = self.coordinate_nominal()
+        p = dm.LuGreParams(sa, s0, self.sigma_1_N_s_per_m, s2, sb, a0)
+        return balanced_coordinate_scale(p, self.v_max_V)
+
+    def eq6_active(self) -> bool:
+        """True when eq 6 makes Gamma time-varying (lambda1 > 0 or lambda2 > 0)."""
+        return self.lambda1 > 0.0 or self.lambda2 > 0.0
+
+    def gamma_trace_max(self) -> float:
+        """The trace cap of Gamma under eq 6 [1/s]."""
+        return sum(self.Gamma_diag) if self.Gamma_trace_max is None else self.Gamma_trace_max
+
+    def nominal_structure(self) -> "sfm.ShearFrameParams":
+        """The nominal structure of the clipped-optimal design."""
+        return sfm.ShearFrameParams(self.nominal_masses_kg, self.nominal_stiffnesses_N_per_m,
+                                    self.nominal_damping_N_s_per_m)
+
+
+# --------------------------------------------------------------------------------------------
+# discrete step-size limits (README "Gain limit", "Observer", "Reference controller")
+# --------------------------------------------------------------------------------------------
+def step_size_limits(config: ControllerConfig) -> dict:
+    """Largest admissible communication steps [s] (strict limits: ``h`` must stay below).
+
+    Keys:
+
+    ``"gradient"``: ``2 / lambda_max(Gamma)``: for a matched plant the explicit-Euler gradient
+    law gives ``e_k+1 = (I - h Gamma psi_N psi_N^T) e_k`` and
+    ``V = e^T Gamma^-1 e`` changes by ``-h eps_N^2 (2 - h psi_N^T Gamma psi_N)``; since
+    ``|psi_N| < 1``, ``h lambda_max(Gamma) < 2`` suffices. With eq 6 active
+    ``lambda_max <= trace <= Gamma_trace_max``.
+
+    ``"reference"``: ``2 m1_min / kappa``: the sampled reference error obeys
+    ``m1 xi_k+1 = (m1 - h kappa) xi_k + ...`` to first order.
+    """
+    G = config.Gamma_diag
+    lam = config.gamma_trace_max() if config.eq6_active() else max(G)
+    out = {}
+    out["gradient"] = math.inf if lam == 0.0 else 2.0 / lam
+    if config.eq6_active() and config.lambda2 > 0.5:
+        # a posteriori gain: h psi_N^T Gamma_k+1 psi_N < 1 / (lambda2 phi1(lambda1 h)), < 2
+        # while lambda2 phi1(lambda1 h) > 1/2, phi1(y) = (1 - e^-y)/y decreasing from 1.
+        l1, l2 = config.lambda1, config.lambda2
+        if l1 == 0.0:
+            out["gradient"] = math.inf
+        else:
+            target = 0.5 / l2
+            lo_y, hi_y = 0.0, 1.0
+            while -math.expm1(-hi_y) / hi_y > target:
+                hi_y *= 2.0
+            for _ in range(200):
+                mid = 0.5 * (lo_y + hi_y)
+                if -math.expm1(-mid) / mid > target:
+                    lo_y = mid
+                else:
+                    hi_y = mid
+            out["gradient"] = max(out["gradient"], lo_y / l1)
+    out["reference"] = 2.0 * config.structure_lower_bounds[4] / config.kappa_N_s_per_m
+    return out
+
+
+def validate_step_size(config: ControllerConfig, dt_s: float) -> None:
+    """Raise ValueError unless ``dt_s`` is below every discrete limit of :func:`step_size_limits`.
+
+    The limits are enforced here, once per distinct step size (:meth:`MRControllerLaw.step`
+    calls this when ``dt_s`` changes); the gradient law itself is the raw discretisation and is
+    not rescaled at run time. (The observer needs no step limit: its gain is capped at run time,
+    README "Observer".)
+    """
+    try:
+        h = float(dt_s)
+    except (TypeError, ValueError):
+        raise _fail("dt_s", dt_s, "s", "must be a real number") from None
+    if not (math.isfinite(h) and h > 0.0):
+        raise _fail("dt_s", dt_s, "s", "must be finite and > 0")
+    lim = step_size_limits(config)
+    if not h < lim["gradient"]:
+        if config.eq6_active():
+            what = f"dt_s * Gamma_trace_max = {h * config.gamma_trace_max()!r}"
+        else:
+            what = f"dt_s * max(Gamma_diag) = {h * max(config.Gamma_diag)!r}"
+        raise _fail("dt_s", h, "s", f"too large for the normalised gradient law: {what} must be "
+                    f"< 2 (discrete stability of eq 5; limit dt_s < {lim['gradient']!r} s). "
+                    "Reduce Gamma_diag or the step")
+    if not h < lim["reference"]:
+        raise _fail("dt_s", h, "s", "too large for the reference controller: dt_s * kappa must "
+                    f"be < 2 m1_min (limit dt_s < {lim['reference']!r} s). Reduce kappa or the "
+                    "step")
+
+
+# --------------------------------------------------------------------------------------------
+# pure per-step functions (also used by the tests)
+# --------------------------------------------------------------------------------------------
+def observer_z_step(z_hat_m: float, velocity_m_per_s: float, a0_hat_per_m: float,
+                    L_eps_m_per_s: float, dt_s: float) -> float:
+    """Observer eq 4 over one step with held inputs: ``z' = (x' - L eps) - a0 |x'| z``.
+
+    ``x'`` and ``L eps`` are held over the step (sampled at ``t_k``), so the equation is linear
+    with the exact solution ``z(h) = zs + (z0 - zs) exp(-c h)``, ``c = a0 |x'|``,
+    ``zs = (x' - L eps)/c`` (``lugre_z_step`` with the constant forcing ``x' - L eps``); for
+    ``c h < 1e-8`` the series ``z0 + (u - c z0) h (1 - c h / 2)`` (relative error < 1e-16).
+    With ``L eps = 0`` this is the plant's exact update (paper eq 2).
+    """
+    u = velocity_m_per_s - L_eps_m_per_s
+    c = a0_hat_per_m * abs(velocity_m_per_s)
+    y = c * dt_s
+    if y > 1e-8:
+        return z_hat_m + (u / c - z_hat_m) * -math.expm1(-y)
+    return z_hat_m + (u - c * z_hat_m) * dt_s * (1.0 - 0.5 * y)
+
+
+def observer_sensitivity_step(w_m2: float, z_hat_m: float, velocity_m_per_s: float,
+                              a0_hat_per_m: float, L_eps_m_per_s: float, dt_s: float) -> float:
+    """``w = d z_hat / d a0_hat`` propagated through one :func:`observer_z_step` [m^2].
+
+    Differentiates the exact update ``z+ = z + (zs - z)(1 - E)``, ``zs = u/c``,
+    ``E = exp(-c h)``, ``c = a0 |x'|`` with respect to ``a0`` (``x'``, ``L eps`` held):
+    ``w+ = w E - (zs/a0)(1 - E) + (zs - z) h |x'| E``; for ``c h < 1e-8`` the derivative of
+    the series branch, ``w+ = w (1 - c h) - |x'| z h``. Exact for L = 0 (README "Why the a0
+    sensitivity").
+    """
+    ax = abs(velocity_m_per_s)
+    c = a0_hat_per_m * ax
+    y = c * dt_s
+    if y > 1e-8:
+        e = math.exp(-y)
+        zs = (velocity_m_per_s - L_eps_m_per_s) / c
+        return w_m2 * e - zs / a0_hat_per_m * (1.0 - e) + (zs - z_hat_m) * dt_s * ax * e
+    return w_m2 * (1.0 - y) - ax * z_hat_m * dt_s
+
+
+def inverse_voltage(fc_N: float, z_hat_m: float, velocity_m_per_s: float, theta: Sequence[float],
+                    sigma_1_N_s_per_m: float, L_eps_m_per_s: float, delta_N_per_V: float,
+                    v_max_V: float) -> tuple:
+    """Adaptive inverse controller, paper eq 7 corrected (DESIGN.md sec 2; README derivation).
+
+    With ``theta = (sa, s0, s1 a0, s1 + s2, sb)``::
+
+        f0  = sa z - s1 a0 |x'| z + (s1 + s2) x' - s1 L eps     (force at v = 0)
+        q   = s0 z + sb x'                                       (d f / d v)
+        v_c = (fc - f0) / d(q),  d(q) = q if |q| >= delta else delta sign(q), sign(0) = +1
+        v   = clip(v_c, 0, v_max)
+
+    The identified force (eq 1 with the observer's ``z_hat'`` for ``z'``) is ``f0 + q v``,
+    affine in ``v``; when ``|q| >= delta`` ``v`` is the exact minimiser of ``|f0 + q v - fc|``
+    over ``[0, v_max]``. Keeping the sign of ``q`` in the regularisation keeps the saturated
+    choice (0 or v_max) on the side that moves the force towards ``fc``.
+
+    Returns ``(v, v_c)`` [V].
+    """
+    t1, t2, t3, t4, t5 = theta
+    axz = abs(velocity_m_per_s) * z_hat_m
+    f0 = t1 * z_hat_m - t3 * axz + t4 * velocity_m_per_s - sigma_1_N_s_per_m * L_eps_m_per_s
+    q = t2 * z_hat_m + t5 * velocity_m_per_s
+    if q >= delta_N_per_V or q <= -delta_N_per_V:
+        d = q
+    else:
+        d = -delta_N_per_V if q < 0.0 else delta_N_per_V
+    vc = (fc_N - f0) / d
+    if vc <= 0.0:
+        return 0.0, vc
+    if vc >= v_max_V:
+        return v_max_V, vc
+    return vc, vc
+
+
+def clipped_optimal_voltage(fc_N: float, f_N: float, v_max_V: float) -> float:
+    """Dyke et al. (1996): ``v = v_max H((fc - f) f)``, H the unit step with ``H(0) = 0``.
+
+    Full voltage when the measured force ``f`` has the sign of the command and is smaller in
+    magnitude (more field raises |f|); else 0. At a tie (``f = 0`` or ``f = fc``) 0 V.
+    """
+    return v_max_V if (fc_N - f_N) * f_N > 0.0 else 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# clipped-optimal: H2/LQG design (construction time)
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LQGDesign:
+    """Continuous H2/LQG design on the nominal structure (README "Clipped-optimal").
+
+    State ``s = [x; x']`` (2n), control ``f`` at floor 1 through gamma, disturbance ``xg''``;
+    measurement ``y = [xa''_1..xa''_n, x_1] = Cy s + Dy f + noise``; regulated output
+    ``xa'' = Ca s + Da f``.
+
+    Attributes
+    ----------
+    A, Bu, Bw : state matrices (``Bu``, ``Bw`` 2n-vectors as (2n, 1) arrays)
+    Cy, Dy : measurement map (n+1, 2n), (n+1, 1)
+    Qxx, Qxu, Ruu : LQR weights ``s^T Qxx s + 2 s^T Qxu f + Ruu f^2``
+    K : LQR gain (1, 2n), ``fc = -K s_hat``
+    P_lqr : stabilising solution of the control CARE
+    W : process noise intensity (1, 1); V : measurement noise intensity (n+1, n+1)
+    L_kf : continuous Kalman gain (2n, n+1); P_kf : stabilising solution of the filter CARE
+    """
+
+    A: np.ndarray
+    Bu: np.ndarray
+    Bw: np.ndarray
+    Cy: np.ndarray
+    Dy: np.ndarray
+    Qxx: np.ndarray
+    Qxu: np.ndarray
+    Ruu: np.ndarray
+    K: np.ndarray
+    P_lqr: np.ndarray
+    W: np.ndarray
+    V: np.ndarray
+    L_kf: np.ndarray
+    P_kf: np.ndarray
+
+
+def design_lqg(params: "sfm.ShearFrameParams", accel_weight_s4_per_m2: float,
+               force_weight_per_N2: float, ground_accel_intensity: float,
+               accel_noise_intensity: float, disp_noise_intensity: float) -> LQGDesign:
+    """H2/LQG design of Dyke et al. (1996) on the nominal structure (continuous time).
+
+    LQR: minimise ``E[q |xa''|^2 + r f^2]`` with ``xa'' = Ca s + Da f``, i.e. weights
+    ``Qxx = q Ca^T Ca``, ``Qxu = q Ca^T Da``, ``Ruu = r + q Da^T Da``; ``K = Ruu^-1 (Bu^T P +
+    Qxu^T)`` from ``scipy.linalg.solve_continuous_are`` with the cross term.
+    Kalman filter: process noise ``xg''`` (intensity W) through ``Bw``; noise on each
+    accelerometer and on the displacement sensor (intensities V); the measured force is a known
+    input. ``L_kf = P C^T V^-1`` from the dual CARE.
+    """
+    n = params.n_stories
+    A, B = sfm.state_space(params)
+    Bw = B[:, [0]]
+    Bu = B[:, [1]]
+    Ca = A[n:, :]
+    Da = B[n:, [1]]
+    q = float(accel_weight_s4_per_m2)
+    r = float(force_weight_per_N2)
+    Qxx = q * Ca.T @ Ca
+    Qxu = q * Ca.T @ Da
+    Ruu = np.array([[r]]) + q * Da.T @ Da
+    P = linalg.solve_continuous_are(A, Bu, Qxx, Ruu, s=Qxu)
+    K = np.linalg.solve(Ruu, Bu.T @ P + Qxu.T)
+    Cy = np.zeros((n + 1, 2 * n))
+    Cy[:n, :] = Ca
+    Cy[n, 0] = 1.0
+    Dy = np.zeros((n + 1, 1))
+    Dy[:n, :] = Da
+    W = np.array([[float(ground_accel_intensity)]])
+    V = np.diag([float(accel_noise_intensity)] * n + [float(disp_noise_intensity)])
+    Pf = linalg.solve_continuous_are(A.T, Cy.T, Bw @ W @ Bw.T, V)
+    Lk = Pf @ Cy.T @ np.linalg.inv(V)
+    return LQGDesign(A=A, Bu=Bu, Bw=Bw, Cy=Cy, Dy=Dy, Qxx=Qxx, Qxu=Qxu, Ruu=Ruu, K=K, P_lqr=P,
+                     W=W, V=V, L_kf=Lk, P_kf=Pf)
+
+
+def discretize_kalman(design: LQGDesign, dt_s: float) -> dict:
+    """Sampled Kalman filter of the design at step ``dt_s`` (README "Clipped-optimal").
+
+    Plant sampled with a zero-order hold on the measured force: ``s_k+1 = Phi s_k + Gu f_k +
+    w_k``, ``Phi = e^(A h)``, ``Gu = int_0^h e^(A t) dt Bu``, ``E[w w^T] = Qd =
+    int_0^h e^(A t) Bw W Bw^T e^(A^T t) dt`` (Van Loan 1978, one matrix exponential);
+    measurement noise of a continuous intensity V averaged over the step: ``Rd = V / h``.
+    Predicted covariance ``Pp`` from ``scipy.linalg.solve_discrete_are``; measurement-update
+    gain ``M = Pp Cy^T (Cy Pp Cy^T + Rd)^-1`` (current estimator: the command at ``t_k`` uses
+    ``y_k``). As ``h -> 0``, ``M / h -> L_kf``.
+
+    Returns a dict with ``Phi, Gu, Qd, Rd, Pp, M`` and ``G``, the fused per-step matrix:
+    ``[fc; s_hat_k+1|k] = G [s_hat_k|k-1; y_k; f_k]``.
+    """
+    h = float(dt_s)
+    A, Bu, Bw = design.A, design.Bu, design.Bw
+    n2 = A.shape[0]
+    # Van Loan: expm([[-A, Bw W Bw^T], [0, A^T]] h) = [[., F12], [0, F22]]; Phi = F22^T,
+    # Qd = Phi F12.
+    vl = np.zeros((2 * n2, 2 * n2))
+    vl[:n2, :n2] = -A
+    vl[:n2, n2:] = Bw @ design.W @ Bw.T
+    vl[n2:, n2:] = A.T
+    F = linalg.expm(vl * h)
+    Phi = F[n2:, n2:].T
+    Qd = Phi @ F[:n2, n2:]
+    Qd = 0.5 * (Qd + Qd.T)
+    aug = np.zeros((n2 + 1, n2 + 1))
+    aug[:n2, :n2] = A
+    aug[:n2, n2:] = Bu
+    Gu = linalg.expm(aug * h)[:n2, n2:]
+    Cy, Dy = design.Cy, design.Dy
+    Rd = design.V / h
+    Pp = linalg.solve_discrete_are(Phi.T, Cy.T, Qd, Rd)
+    S = Cy @ Pp @ Cy.T + Rd
+    M = np.linalg.solve(S.T, (Pp @ Cy.T).T).T
+    ny = Cy.shape[0]
+    # s_hat_k|k = (I - M Cy) s_hat_k|k-1 + M y_k - M Dy f_k
+    E = np.zeros((n2, n2 + ny + 1))
+    E[:, :n2] = np.eye(n2) - M @ Cy
+    E[:, n2:n2 + ny] = M
+    E[:, n2 + ny:] = -M @ Dy
+    G = np.zeros((1 + n2, n2 + ny + 1))
+    G[0, :] = -(design.K @ E)[0]
+    G[1:, :] = Phi @ E
+    G[1:, n2 + ny:] += Gu
+    return {"Phi": Phi, "Gu": Gu, "Qd": Qd, "Rd": Rd, "Pp": Pp, "M": M, "G": G}
+
+
+# --------------------------------------------------------------------------------------------
+# the controller
+# --------------------------------------------------------------------------------------------
+class MRControllerLaw:
+    """Sampled MR-damper controller (DESIGN.md sec 4): one :meth:`step` per communication step.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+    n_stories : int
+        Number of floors (length of the absolute-acceleration measurement). The clipped-optimal
+        strategy requires the nominal structure to have this many stories.
+
+    Diagnostics (plain floats, valid after :meth:`step`). Signals at the sample ``t_k`` of the
+    last step: ``voltage_V`` (= the return value), ``command_force_N`` (fc; 0.0 in the passive
+    strategy), ``estimated_force_N`` (``f_hat = theta_hat . phi_hat`` with ``v_k-1``),
+    ``identification_error_N`` (``eps = f_hat - f``), ``z_hat_m`` (the observer state used),
+    ``xi_m_per_s`` (reference error ``x1' + q``, computed in every strategy). Estimates
+    (already updated to ``t_k+1``): :attr:`damper_estimates` ``(sa, s0, a0, s2, sb)``,
+    :attr:`theta_M_hat`, :attr:`theta_S_hat`. ``saturation_count``: measurements clipped to the
+    sensor ranges so far.
+    """
+
+    def __init__(self, config: ControllerConfig, n_stories: int):
+        if not isinstance(config, ControllerConfig):
+            raise _fail("config", config, "", "must be a ControllerConfig")
+        if (isinstance(n_stories, bool) or not isinstance(n_stories, (int, np.integer))
+                or n_stories < 1):
+            raise _fail("n_stories", n_stories, "", "must be an integer >= 1")
+        self.config = cfg = config
+        self.n_stories = n = int(n_stories)
+        self._strategy = cfg.strategy
+        self._vmax = cfg.v_max_V
+        self._v_passive = min(cfg.passive_voltage_V, cfg.v_max_V)
+        # identification constants
+        self._s1 = cfg.sigma_1_N_s_per_m
+        self._inv_s1 = 1.0 / cfg.sigma_1_N_s_per_m
+        self._L = cfg.observer_gain_L
+        self._s1L = cfg.sigma_1_N_s_per_m * cfg.observer_gain_L
+        self._mu = cfg.mu
+        self._delta = cfg.delta
+        self._S = cfg.theta_M_scale()
+        self._sens = cfg.a0_sensitivity
+        self._wmax = 2.0 / cfg.damper_lower_bounds[2] ** 2
+        self._lo, self._hi = cfg.theta_M_bounds()
+        self._zmax = 1.0 / cfg.damper_lower_bounds[2]
+        self._eq6 = cfg.eq6_active()
+        self._l1 = cfg.lambda1
+        self._l2 = cfg.lambda2
+        self._trace_max = cfg.gamma_trace_max()
+        # reference controller constants
+        self._a_ref = 2.0 * cfg.zeta * cfg.omega_rad_per_s
+        self._w2 = cfg.omega_rad_per_s ** 2
+        self._kappa = cfg.kappa_N_s_per_m
+        self._P = cfg.P_diag
+        self._slo = cfg.structure_lower_bounds
+        self._shi = cfg.structure_upper_bounds
+        # sensor ranges
+        self._xr = cfg.max_abs_displacement_m
+        self._vr = cfg.max_abs_velocity_m_per_s
+        self._ar = cfg.max_abs_accel_m_per_s2
+        self._fr = cfg.max_abs_force_N
+        # clipped-optimal design
+        self._lqg = None
+        self._kf_cache: dict = {}
+        if self._strategy == STRATEGY_CLIPPED_OPTIMAL:
+            ns = cfg.nominal_structure()
+            if ns.n_stories != n:
+                raise _fail("n_stories", n, "", f"must equal the nominal structure's "
+                            f"{ns.n_stories} stories for the clipped-optimal strategy")
+            self._lqg = design_lqg(ns, cfg.lqg_accel_weight_s4_per_m2,
+                                   cfg.lqg_force_weight_per_N2,
+                                   cfg.lqg_ground_accel_intensity_m2_per_s3,
+                                   cfg.lqg_accel_noise_intensity_m2_per_s3,
+                                   cfg.lqg_disp_noise_intensity_m2_s)
+            self._w_vec = np.zeros(3 * n + 2)
+            self._out_vec = np.zeros(2 * n + 1)
+        # per-dt cache
+        self._dt = None
+        self._E_ref = 0.0
+        self._G_ref = 0.0
+        self._G_kf = None
+        self._init_state()
+
+    # ---- state ---------------------------------------------------------------------------
+    def _init_state(self) -> None:
+        cfg = self.config
+        self._v_prev = 0.0  # the damper is assumed at 0 V before the first sample
+        self._z = 0.0
+        self._w = 0.0
+        self._th = list(cfg.theta_M0())
+        self._gam = [[0.0] * 5 for _ in range(5)]
+        for i in range(5):
+            self._gam[i][i] = cfg.Gamma_diag[i]
+        self._gdiag = list(cfg.Gamma_diag)
+        self._q = 0.0
+        self._ths = list(cfg.structure_initial_estimates)
+        self._xhat = [0.0] * (2 * self.n_stories)
+        self.command_force_N = 0.0
+        self.estimated_force_N = 0.0
+        self.identification_error_N = 0.0
+        self.z_hat_m = 0.0
+        self.xi_m_per_s = 0.0
+        self.voltage_V = 0.0
+        self.saturation_count = 0
+
+    def state_names(self) -> tuple:
+        """Names of the entries of :meth:`get_state`."""
+        n2 = 2 * self.n_stories
+        return (("v_prev_V", "z_hat_m", "w_m2") + tuple(f"theta_M[{i}]" for i in range(5))
+                + tuple(f"Gamma[{i}][{j}]" for i in range(5) for j in range(5))
+                + ("q_m_per_s",) + tuple(f"theta_S[{i}]" for i in range(5))
+                + tuple(f"s_hat[{i}]" for i in range(n2))
+                + ("command_force_N", "estimated_force_N", "identification_error_N",
+                   "z_hat_diag_m", "xi_m_per_s", "voltage_V", "saturation_count"))
+
+    def get_state(self) -> tuple:
+        """Every internal state and diagnostic as a tuple of floats (:meth:`state_names`)."""
+        gam = tuple(self._gam[i][j] for i in range(5) for j in range(5)) if self._eq6 else \
+            tuple(self._gdiag[i] if i == j else 0.0 for i in range(5) for j in range(5))
+        return ((self._v_prev, self._z, self._w) + tuple(self._th) + gam + (self._q,)
+                + tuple(self._ths)
+                + tuple(self._xhat)
+                + (self.command_force_N, self.estimated_force_N, self.identification_error_N,
+                   self.z_hat_m, self.xi_m_per_s, self.voltage_V, float(self.saturation_count)))
+
+    def set_state(self, state: Sequence[float]) -> None:
+        """Restore a tuple from :meth:`get_state` (length and finiteness checked): the next
+        steps then reproduce bit for bit."""
+        names = self.state_names()
+        try:
+            s = tuple(state)
+        except TypeError:
+            raise _fail("state", state, "", "must be a sequence of floats") from None
+        if len(s) != len(names):
+            raise _fail("len(state)", len(s), "", f"must be {len(names)} ({names[0]}..)")
+        vals = tuple(_real(f"state[{i}] ({names[i]})", v) for i, v in enumerate(s))
+        self._v_prev, self._z, self._w = vals[0], vals[1], vals[2]
+        self._th = list(vals[3:8])
+        g = vals[8:33]
+        self._gam = [list(g[5 * i:5 * i + 5]) for i in range(5)]
+        self._gdiag = [g[6 * i] for i in range(5)]
+        self._q = vals[33]
+        self._ths = list(vals[34:39])
+        n2 = 2 * self.n_stories
+        self._xhat = list(vals[39:39 + n2])
+        (self.command_force_N, self.estimated_force_N, self.identification_error_N,
+         self.z_hat_m, self.xi_m_per_s, self.voltage_V) = vals[39 + n2:45 + n2]
+        self.saturation_count = int(vals[45 + n2])
+
+    # ---- estimates -----------------------------------------------------------------------
+    @property
+    def theta_M_hat(self) -> tuple:
+        """Current ``theta_M_hat = (sa, s0, s1 a0, s1 + s2, sb)`` (paper eq 3)."""
+        return tuple(self._th)
+
+    @property
+    def damper_estimates(self) -> tuple:
+        """Current physical estimates ``(sa, s0, a0, s2, sb)`` (s1 fixed)."""
+        return physical_from_theta(self._th, self._s1)
+
+    @property
+    def theta_S_hat(self) -> tuple:
+        """Current ``theta_S_hat = (k1+k2, -k2, c1+c2, -c2, m1)`` (DESIGN.md sec 2)."""
+        return tuple(self._ths)
+
+    @property
+    def Gamma(self) -> tuple:
+        """Current identification gain (5x5, balanced coordinates) as nested tuples."""
+        if self._eq6:
+            return tuple(tuple(r) for r in self._gam)
+        return tuple(tuple(self._gdiag[i] if i == j else 0.0 for j in range(5)) for i in range(5))
+
+    @property
+    def state_estimate(self) -> tuple:
+        """Kalman estimate ``s_hat_k+1|k`` of the clipped-optimal strategy (zeros otherwise)."""
+        return tuple(self._xhat)
+
+    # ---- per-dt cache --------------------------------------------------------------------
+    def _set_dt(self, h: float) -> None:
+        validate_step_size(self.config, h)
+        a = self._a_ref
+        self._E_ref = math.exp(-a * h)
+        self._G_ref = -math.expm1(-a * h) / a
+        if self._lqg is not None:
+            G = self._kf_cache.get(h)
+            if G is None:
+                G = discretize_kalman(self._lqg, h)["G"]
+                self._kf_cache[h] = G
+            self._G_kf = G
+        self._dt = h
+
+    # ---- input conditioning --------------------------------------------------------------
+    def _meas(self, name: str, value, rng: float, unit: str) -> float:
+        """Slow path of the input check: non-finite -> ValueError; out of range -> saturate."""
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise _fail(name, value, unit, "must be a real number") from None
+        if not math.isfinite(v):
+            raise _fail(name, value, unit, "must be finite")
+        if -rng <= v <= rng:
+            return v
+        self.saturation_count += 1
+        return rng if v > 0.0 else -rng
+
+    # ---- the step ------------------------------------------------------------------------
+    def step(self, x1_m: float, x2_m: float, v1_m_per_s: float, v2_m_per_s: float,
+             ground_accel_m_per_s2: float, damper_force_N: float,
+             abs_accel_m_per_s2: Sequence[float], dt_s: float) -> float:
+        """One sample: measurements at ``t_k`` -> voltage held over ``[t_k, t_k+1)``.
+
+        Parameters: floor 1 and 2 displacements [m] and velocities [m/s] relative to the
+        ground (the damper stroke is ``x1``, its velocity ``v1``; pass 0 for floor 2 of a
+        one-story frame), ground acceleration [m/s^2], measured damper force [N] (produced
+        with the previous voltage), absolute floor accelerations [m/s^2] (n_stories values),
+        step ``dt_s`` [s].
+
+        Returns the voltage [V] in ``[0, v_max_V]``. Raises ValueError naming the input for a
+        non-finite measurement, a wrong number of accelerations, or a step size beyond the
+        discrete limits (:func:`validate_step_size`).
+        """
+        xr, vr = self._xr, self._vr
+        x1, x2, xd, x2d = x1_m, x2_m, v1_m_per_s, v2_m_per_s
+        xg, f = ground_accel_m_per_s2, damper_force_N
+        if not -xr <= x1 <= xr:
+            x1 = self._meas("x1_m", x1, xr, "m")
+        if not -xr <= x2 <= xr:
+            x2 = self._meas("x2_m", x2, xr, "m")
+        if not -vr <= xd <= vr:
+            xd = self._meas("v1_m_per_s", xd, vr, "m/s")
+        if not -vr <= x2d <= vr:
+            x2d = self._meas("v2_m_per_s", x2d, vr, "m/s")
+        ar = self._ar
+        if not -ar <= xg <= ar:
+            xg = self._meas("ground_accel_m_per_s2", xg, ar, "m/s^2")
+        if not -self._fr <= f <= self._fr:
+            f = self._meas("damper_force_N", f, self._fr, "N")
+        strategy = self._strategy
+        n = self.n_stories
+        if len(abs_accel_m_per_s2) != n:
+            raise _fail("abs_accel_m_per_s2", abs_accel_m_per_s2, "m/s^2",
+                        f"must have n_stories = {n} entries")
+        if strategy == STRATEGY_CLIPPED_OPTIMAL:
+            acc = [float(a) for a in abs_accel_m_per_s2]
+            for i in range(n):
+                a = acc[i]
+                if not -ar <= a <= ar:
+                    acc[i] = self._meas(f"abs_accel_m_per_s2[{i}]", a, ar, "m/s^2")
+        else:
+            for i in range(n):
+                a = abs_accel_m_per_s2[i]
+                if not -ar <= a <= ar:  # checked (and counted) though unused here
+                    self._meas(f"abs_accel_m_per_s2[{i}]", a, ar, "m/s^2")
+        h = dt_s
+        if h != self._dt:
+            self._set_dt(h)
+
+        # ---- identification error at t_k (paper eqs 3-5), with v_k-1
+        z = self._z
+        th = self._th
+        fhat, eps = self._id_error(xd, f)
+        L_eps = self._L_eff(h) * eps
+
+        # ---- reference controller (paper eqs 9-13, DESIGN sec 2)
+        q = self._q
+        xi = xd + q
+        ph5 = self._a_ref * q - self._w2 * x1
+        ths = self._ths
+        if strategy == STRATEGY_ADAPTIVE:
+            fc = self._kappa * xi - (ths[0] * x1 + ths[1] * x2 + ths[2] * xd + ths[3] * x2d
+                                     + ths[4] * ph5)
+            v, _ = inverse_voltage(fc, z, xd, th, self._s1, L_eps, self._delta, self._vmax)
+            # adaptation eq 13 (explicit Euler) + projection
+            c = h * xi
+            P = self._P
+            lo, hi = self._slo, self._shi
+            for i, phi in enumerate((x1, x2, xd, x2d, ph5)):
+                t = ths[i] - c * P[i] * phi
+                ths[i] = lo[i] if t < lo[i] else (hi[i] if t > hi[i] else t)
+        elif strategy == STRATEGY_CLIPPED_OPTIMAL:
+            w = self._w_vec
+            n2 = 2 * n
+            w[:n2] = self._xhat
+            w[n2:n2 + n] = acc
+            w[n2 + n] = x1
+            w[n2 + n + 1] = f
+            out = np.dot(self._G_kf, w, out=self._out_vec)
+            vals = out.tolist()
+            fc = vals[0]
+            self._xhat = vals[1:]
+            v = self._vmax if (fc - f) * f > 0.0 else 0.0
+        else:
+            fc = 0.0
+            v = self._v_passive
+        self._q = q * self._E_ref + (self._w2 * x1 + xg) * self._G_ref
+
+        self._id_advance(xd, eps, h)
+
+        # ---- diagnostics and hold
+        self._v_prev = v
+        self.voltage_V = v
+        self.command_force_N = fc
+        self.estimated_force_N = fhat
+        self.identification_error_N = eps
+        self.z_hat_m = z
+        self.xi_m_per_s = xi
+        return v
+
+    # ---- identification (paper eqs 3-6), shared by step and step_identification ----------
+    def _id_error(self, xd: float, f: float) -> tuple:
+        """``(f_hat, eps)`` at ``t_k``: ``f_hat = theta_hat . phi(z_hat, x', v_k-1)``."""
+        z = self._z
+        v0 = self._v_prev
+        t1, t2, t3, t4, t5 = self._th
+        fhat = (t1 + t2 * v0) * z - t3 * abs(xd) * z + (t4 + t5 * v0) * xd
+        return fhat, fhat - f
+
+    def _L_eff(self, h: float) -> float:
+        """Observer gain of this step: ``min(L, 1 / (h (sa_hat + s0_hat v_k-1)))``."""
+        L = self._L
+        if L > 0.0:
+            g0h = (self._th[0] + self._th[1] * self._v_prev) * h
+            if L * g0h > 1.0:
+                return 1.0 / g0h
+        return L
+
+    def _id_advance(self, xd: float, eps: float, h: float) -> None:
+        """Observer (eq 4) and gradient law (eq 5, optional eq 6) from ``t_k`` to ``t_k+1``."""
+        z = self._z
+        v0 = self._v_prev
+        th = self._th
+        t1, t2, t3 = th[0], th[1], th[2]
+        a0 = t3 * self._inv_s1
+        axd = abs(xd)
+        # regressor at t_k (paper eq 3 with z_hat), theta3 entry optionally with the a0
+        # sensitivity: d f_hat/d theta3 = -|x'| z_hat + (df_hat/dz_hat) w / s1
+        p1 = z
+        p2 = z * v0
+        p3 = -axd * z
+        if self._sens:
+            p3 += (t1 + t2 * v0 - t3 * axd) * self._w * self._inv_s1
+        p4 = xd
+        p5 = xd * v0
+        # ---- observer eq 4 over [t_k, t_k+1) with held x' and eps (a0_hat at t_k); the gain
+        # is capped so that h L_eff (sa_hat + s0_hat v) <= 1 (README "Observer")
+        L_eps = self._L_eff(h) * eps
+        if self._sens:
+            wn = observer_sensitivity_step(self._w, z, xd, a0, L_eps, h)
+            wm = self._wmax
+            self._w = wm if wn > wm else (-wm if wn < -wm else wn)
+        zn = observer_z_step(z, xd, a0, L_eps, h)
+        zm = self._zmax
+        self._z = zm if zn > zm else (-zm if zn < -zm else zn)
+
+        # ---- normalised gradient law eq 5 in the balanced coordinates theta = S vartheta:
+        # psi = S phi, vartheta -= h Gamma psi eps / N^2, N^2 = mu + psi.psi; explicit Euler,
+        # then projection onto the bounds.
+        S1, S2, S3, S4, S5 = self._S
+        a1 = S1 * p1
+        a2 = S2 * p2
+        a3 = S3 * p3
+        a4 = S4 * p4
+        a5 = S5 * p5
+        N2 = self._mu + (a1 * a1 + a2 * a2 + a3 * a3 + a4 * a4 + a5 * a5)
+        k = h * eps / N2
+        lo, hi = self._lo, self._hi
+        if not self._eq6:
+            g = self._gdiag
+            g1 = g[0] * a1
+            g2 = g[1] * a2
+            g3 = g[2] * a3
+            g4 = g[3] * a4
+            g5 = g[4] * a5
+        else:
+            G = self._gam
+            gp = [G[i][0] * a1 + G[i][1] * a2 + G[i][2] * a3 + G[i][3] * a4 + G[i][4] * a5
+                  for i in range(5)]
+            # a posteriori gain Gamma_k+1 psi (README "Eq 6"): per-step gain < 1/lambda2
+            g1, g2, g3, g4, g5 = self._update_gamma(gp, (a1, a2, a3, a4, a5), N2, h)
+        d1 = S1 * g1
+        d2 = S2 * g2
+        d3 = S3 * g3
+        d4 = S4 * g4
+        d5 = S5 * g5
+        for i, d in enumerate((d1, d2, d3, d4, d5)):
+            t = th[i] - k * d
+            th[i] = lo[i] if t < lo[i] else (hi[i] if t > hi[i] else t)
+
+    def step_identification(self, v1_m_per_s: float, damper_force_N: float,
+                            applied_voltage_V: float, dt_s: float) -> float:
+        """Advance only the identification over one step, with an externally chosen voltage.
+
+        For identification experiments (the paper's Fig. 3: sinusoidal strokes at constant
+        voltages): ``damper_force_N`` is the force measured at ``t_k`` (produced with the
+        previous step's ``applied_voltage_V``); ``applied_voltage_V`` (clipped to
+        ``[0, v_max_V]``) is the voltage held over ``[t_k, t_k+1)``. Exactly the observer and
+        gradient updates of :meth:`step`; the reference filter and the Kalman filter are not
+        advanced. Returns the identification error ``eps`` [N] at ``t_k``.
+        """
+        xd, f = v1_m_per_s, damper_force_N
+        if not -self._vr <= xd <= self._vr:
+            xd = self._meas("v1_m_per_s", xd, self._vr, "m/s")
+        if not -self._fr <= f <= self._fr:
+            f = self._meas("damper_force_N", f, self._fr, "N")
+        v = self._meas("applied_voltage_V", applied_voltage_V, math.inf, "V")
+        v = 0.0 if v < 0.0 else (self._vmax if v > self._vmax else v)
+        if dt_s != self._dt:
+            self._set_dt(dt_s)
+        fhat, eps = self._id_error(xd, f)
+        self._id_advance(xd, eps, dt_s)
+        self._v_prev = v
+        self.voltage_V = v
+        self.estimated_force_N = fhat
+        self.identification_error_N = eps
+        return eps
+
+    def _update_gamma(self, gp: list, psi: tuple, N2: float, h: float) -> list:
+        """Eq 6 over one step, in the form that keeps Gamma symmetric positive definite.
+
+        ``d(Gamma^-1)/dt = -l1 Gamma^-1 + l2 psi_N psi_N^T`` is eq 6 written for the inverse;
+        held over the step: ``Gamma^-1_k+1 = e^(-l1 h) Gamma^-1_k + l2 h1 psi_N psi_N^T``,
+        ``h1 = (1 - e^(-l1 h))/l1`` (= h at l1 = 0); Sherman-Morrison gives
+        ``Gamma_k+1 = e^(l1 h) [Gamma - b Gp Gp^T / (1 + b psi_N^T Gamma psi_N)]`` with
+        ``b = l2 h1 e^(l1 h)`` and ``Gp = Gamma psi_N``. Then the trace cap. Returns the a
+        posteriori ``Gamma_k+1 psi = e^(l1 h) Gp / (1 + b psi_N^T Gamma psi_N)`` (times the cap
+        factor) used by the parameter update.
+        """
+        l1, l2 = self._l1, self._l2
+        G = self._gam
+        h1 = h if l1 == 0.0 else -math.expm1(-l1 * h) / l1
+        grow = math.exp(l1 * h)
+        b = l2 * h1 * grow / N2  # psi_N = psi / N: fold 1/N^2 into b
+        pgp = gp[0] * psi[0] + gp[1] * psi[1] + gp[2] * psi[2] + gp[3] * psi[3] + gp[4] * psi[4]
+        den = 1.0 + b * pgp
+        coef = b / den
+        tr = 0.0
+        for i in range(5):
+            gi = gp[i]
+            row = G[i]
+            for j in range(5):
+                row[j] = grow * (row[j] - coef * gi * gp[j])
+            tr += row[i]
+        post = grow / den
+        if tr > self._trace_max:
+            sc = self._trace_max / tr
+            post *= sc
+            for i in range(5):
+                row = G[i]
+                for j in range(5):
+                    row[j] *= sc
+        return [post * g for g in gp]

@@ -1,0 +1,785 @@
+"""Tests of the controller physics (fmus/controller/mr_controller_laws.py).
+
+Each test compares against something independent of the code under test: the damper plant of
+fmus/damper (the identified model itself, or the Spencer Bouc-Wen model), the shear frame of
+fmus/structure stepped exactly, closed forms (the clipping truth table, the exact z update, a
+finite-difference sensitivity), a second formulation (Hamiltonian eigenvectors for the Riccati
+equations, discrete against continuous Kalman filter), an independent re-implementation of the
+raw gradient law, and the Lyapunov function of DESIGN.md sec 2 with the discretisation excess
+derived in fmus/controller/README.md.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scipy import linalg
+
+from fmus.controller import mr_controller_laws as cl
+from fmus.damper import mr_damper_models as dm
+from fmus.structure import shear_frame_models as sfm
+
+H = 1e-3  # the project's default communication step [s]
+EPS = np.finfo(float).eps
+NOMINAL = dm.PRESETS["lugre_fit_spencer"]
+VMAX = dm.V_MAX_SPENCER_V
+
+
+def _cfg(**kw) -> cl.ControllerConfig:
+    return dataclasses.replace(cl.ControllerConfig(), **kw)
+
+
+def _physical(p: dm.LuGreParams) -> np.ndarray:
+    return np.array([p.sigma_a_N_per_m, p.sigma_0_N_per_m_V, p.a0_per_m, p.sigma_2_N_s_per_m,
+                     p.sigma_b_N_s_per_m_V])
+
+
+def _pe_damper_input(a0_per_m, duration_s, seed, hold_s=0.02, segment_s=0.5, p_large=0.75):
+    """Persistently exciting damper velocity and voltage (the identification test input).
+
+    Segments of 0.5 s, each a windowed sum of three random sinusoids: with probability 0.75 a
+    "large" segment (stroke amplitude 4..15 mm at 0.5..4 Hz: sliding at up to 0.3 m/s, where the
+    viscous terms s2 x', sb x' v carry the force), else a "small" one (amplitude 10^U(-0.5, 1)
+    / a0, i.e. 0.3 to 10 times the pre-sliding length 1/a0, at 2..15 Hz: slow velocity
+    reversals whose z transitions take several steps, which is where a0 is seen separately from
+    sa). Velocity clipped to 0.3 m/s. Voltage uniform in [0, Vmax], changed every 20 ms (it
+    separates z v from z and x' v from x').
+    """
+    rng = np.random.default_rng(seed)
+    n = int(round(duration_s / H))
+    t = np.arange(n) * H
+    xd = np.zeros(n)
+    ns = int(round(segment_s / H))
+    for s0 in range(0, n, ns):
+        tt = t[s0:s0 + ns] - t[s0]
+        if rng.uniform() < p_large:
+            amp, fr = rng.uniform(4e-3, 15e-3), rng.uniform(0.5, 4.0, 3)
+        else:
+            amp, fr = 10 ** rng.uniform(-0.5, 1.0) / a0_per_m, rng.uniform(2.0, 15.0, 3)
+        ph = rng.uniform(0.0, 2 * np.pi, 3)
+        win = np.sin(np.pi * tt / segment_s) ** 2
+        vel = sum(2 * np.pi * f * np.cos(2 * np.pi * f * tt + p) for f, p in zip(fr, ph)) / 3
+        xd[s0:s0 + ns] = (amp * vel * win)[: len(xd[s0:s0 + ns])]
+    xd = np.clip(xd, -0.3, 0.3)
+    nh = int(round(hold_s / H))
+    volt = np.repeat(rng.uniform(0.0, VMAX, n // nh + 1), nh)[:n]
+    return xd, volt
+
+
+def _run_identification(cfg, plant, xd, volt):
+    """Drive ``step_identification`` with a plant: force at t_k from the previous voltage."""
+    law = cl.MRControllerLaw(cfg, 3)
+    v_prev = 0.0
+    est = np.empty((len(xd), 5))
+    fhat = np.empty(len(xd))
+    f = np.empty(len(xd))
+    x = 0.0
+    for k in range(len(xd)):
+        f[k] = plant.force_N(x, xd[k], v_prev)
+        law.step_identification(xd[k], f[k], volt[k], H)
+        fhat[k] = law.estimated_force_N
+        plant.step(x, xd[k], volt[k], H)
+        x += xd[k] * H
+        v_prev = volt[k]
+        est[k] = law.damper_estimates
+    return law, est, fhat, f
+
+
+# ------------------------------------------------------------------------------ pure functions
+
+
+def test_observer_step_is_the_exact_lugre_update_when_L_eps_is_zero():
+    # With L eps = 0 the observer is eq (2): the damper module's exact update (an independent
+    # implementation). Both are a few roundings of the same exponential: 1e-13 relative.
+    rng = np.random.default_rng(1)
+    a0 = NOMINAL.a0_per_m
+    for _ in range(2000):
+        z = rng.uniform(-1, 1) / a0
+        xd = rng.choice([0.0, 1e-9, 1e-4, 0.3]) * rng.uniform(-1, 1)
+        got = cl.observer_z_step(z, xd, a0, 0.0, H)
+        ref = dm.lugre_z_step(z, xd, a0, H)
+        assert abs(got - ref) <= 1e-13 / a0
+
+
+def test_observer_step_matches_closed_form_with_forcing():
+    # z' = u - c z with u = x' - L eps constant: z(h) = u/c + (z0 - u/c) exp(-c h), evaluated
+    # in 50-digit decimal arithmetic (the float form cancels badly for small c h); agreement to
+    # 1e-14 relative (a few roundings of the expm1 form).
+    from decimal import Decimal, getcontext
+    getcontext().prec = 50
+    for z0, xd, a0, le in [(1e-5, 0.1, 3e4, 0.02), (-2e-5, -0.01, 3e4, -0.003),
+                           (0.0, 1e-6, 100.0, 1e-7), (3e-6, 2e-3, 3.7e4, 1e-4)]:
+        c = Decimal(a0) * abs(Decimal(xd))
+        u = Decimal(xd) - Decimal(le)
+        ref = float(u / c + (Decimal(z0) - u / c) * (-c * Decimal(H)).exp())
+        assert cl.observer_z_step(z0, xd, a0, le, H) == pytest.approx(ref, rel=1e-14)
+
+
+def test_observer_sensitivity_matches_finite_difference():
+    # w = dz_hat/da0_hat propagated analytically against a central difference of the whole
+    # observer trajectory (step 1e-4 a0): truncation O(1e-8) relative, so 1e-5 relative.
+    xd, _ = _pe_damper_input(NOMINAL.a0_per_m, 2.0, seed=3)
+    a0 = NOMINAL.a0_per_m
+
+    def traj(a):
+        z, out = 0.0, []
+        for v in xd:
+            out.append(z)
+            z = cl.observer_z_step(z, v, a, 0.0, H)
+        return np.array(out)
+
+    d = 1e-4 * a0
+    fd = (traj(a0 + d) - traj(a0 - d)) / (2 * d)
+    z, w, ws = 0.0, 0.0, []
+    for v in xd:
+        ws.append(w)
+        w = cl.observer_sensitivity_step(w, z, v, a0, 0.0, H)
+        z = cl.observer_z_step(z, v, a0, 0.0, H)
+    assert np.max(np.abs(np.array(ws) - fd)) <= 1e-5 * np.max(np.abs(fd))
+
+
+def test_inverse_controller_exact_on_the_identified_model():
+    """Eq 7 (corrected) against the damper module's LuGre model with the same parameters.
+
+    With z_hat = z and L eps = 0 the achieved force f(v) = damper.force_N at the plant's state
+    must equal fc whenever the required voltage is in [0, Vmax] (and |q| >= delta); otherwise v
+    is exactly 0 or Vmax, and it is the end of [0, Vmax] whose force is closer to fc (f is
+    affine in v).
+    """
+    p = NOMINAL
+    theta = tuple(p.theta())
+    s1 = p.sigma_1_N_s_per_m
+    delta = 1.0
+    plant = dm.LuGreDamper(p, VMAX)
+    rng = np.random.default_rng(7)
+    n_exact = n_clipped = 0
+    for _ in range(20000):
+        z = rng.uniform(-1.0, 1.0) / p.a0_per_m
+        xd = rng.choice([1e-4, 1e-2, 0.3]) * rng.uniform(-1.0, 1.0)
+        plant.z_m = z
+        f_lo, f_hi = plant.force_N(0.0, xd, 0.0), plant.force_N(0.0, xd, VMAX)
+        # half inside-ish the achievable range (exact branch), half anywhere (clipped branch)
+        if rng.uniform() < 0.5:
+            fc = f_lo + (f_hi - f_lo) * rng.uniform(-0.3, 1.3)
+        else:
+            fc = rng.choice([30.0, 300.0, 3000.0]) * rng.uniform(-1.0, 1.0)
+        if abs(fc) < 1.0:
+            continue
+        plant.z_m = z
+        v, vc = cl.inverse_voltage(fc, z, xd, theta, s1, 0.0, delta, VMAX)
+        f = plant.force_N(0.0, xd, v)
+        q = theta[1] * z + theta[4] * xd
+        assert 0.0 <= v <= VMAX
+        if abs(q) < delta:
+            continue  # regularised division: only the range is promised (next test: the sign)
+        if 0.0 <= vc <= VMAX:
+            # rounding of an affine solve with terms up to ~5 kN: ~1e-12 N << 1e-6 |fc|
+            assert abs(f - fc) <= 1e-6 * abs(fc)
+            n_exact += 1
+        else:
+            assert v in (0.0, VMAX)
+            f_other = plant.force_N(0.0, xd, VMAX if v == 0.0 else 0.0)
+            assert abs(f - fc) <= abs(f_other - fc) + 1e-9 * abs(fc)
+            n_clipped += 1
+    assert n_exact > 1000 and n_clipped > 1000  # both branches really exercised
+
+
+def test_inverse_controller_sign_of_regularised_divisor():
+    # |q| < delta: d = delta sign(q) keeps the direction of the voltage change that moves the
+    # force towards fc (here q < 0: raising v lowers f, so a lower force needs full voltage).
+    theta = (1e6, 1e5, 1e8, 1e4, 1e3)
+    z, xd = -1e-6, 5e-5  # q = 1e5 * -1e-6 + 1e3 * 5e-5 = -0.05 N/V
+    q = theta[1] * z + theta[4] * xd
+    assert -1.0 < q < 0.0
+    f0 = theta[0] * z - theta[2] * abs(xd) * z + theta[3] * xd
+    v_low, _ = cl.inverse_voltage(f0 - 100.0, z, xd, theta, 1e4, 0.0, 1.0, VMAX)
+    v_high, _ = cl.inverse_voltage(f0 + 100.0, z, xd, theta, 1e4, 0.0, 1.0, VMAX)
+    assert v_low == VMAX and v_high == 0.0
+
+
+def test_inverse_controller_closed_loop_through_the_law():
+    """End to end: MRControllerLaw (adaptive strategy, adaptation off, L = 0) on a LuGre
+    plant with exactly the controller's parameters, driven by the shear frame under a random
+    ground acceleration. The force the plant produces at t_k with v_k equals fc_k whenever the
+    law did not have to saturate."""
+    cfg = _cfg(Gamma_diag=(0.0,) * 5, observer_gain_L=0.0)
+    law = cl.MRControllerLaw(cfg, 3)
+    plant = dm.LuGreDamper(NOMINAL, VMAX)
+    frame = sfm.ShearFrame(sfm.dyke1996_params())
+    rng = np.random.default_rng(11)
+    xg = np.repeat(rng.normal(0.0, 3.0, 400), 10)
+    n_exact = 0
+    for k in range(len(xg)):
+        x, v = frame.displacement_m, frame.velocity_m
+        x1, x2, v1, v2 = float(x[0]), float(x[1]), float(v[0]), float(v[1])
+        f_meas = plant.force_N(x1, v1, law.voltage_V)
+        acc = frame.absolute_acceleration_m_per_s2(f_meas).tolist()
+        volt = law.step(x1, x2, v1, v2, float(xg[k]), f_meas, acc, H)
+        f_new = plant.force_N(x1, v1, volt)
+        fc = law.command_force_N
+        if 0.0 < volt < VMAX and abs(fc) > 1.0:
+            # z_hat tracks z to rounding (same exact update): 1e-6 |fc| as in the pure test
+            assert abs(f_new - fc) <= 1e-6 * abs(fc)
+            n_exact += 1
+        plant.step(x1, v1, volt, H)
+        frame.step(float(xg[k]), f_new, H)
+    assert n_exact > 100
+
+
+def test_clipped_optimal_truth_table():
+    # Dyke et al. (1996): v = Vmax H((fc - f) f), H(0) = 0.
+    cases = [  # (fc, f, expected)
+        (100.0, 50.0, VMAX),    # same sign, |f| < |fc|: more field
+        (100.0, 150.0, 0.0),    # same sign, |f| > |fc|: less field
+        (-100.0, -50.0, VMAX),
+        (-100.0, -150.0, 0.0),
+        (100.0, -50.0, 0.0),    # opposite signs: the damper cannot push
+        (-100.0, 50.0, 0.0),
+        (100.0, 0.0, 0.0),      # tie: H(0) = 0
+        (0.0, 50.0, 0.0),
+        (100.0, 100.0, 0.0),
+    ]
+    for fc, f, expected in cases:
+        assert cl.clipped_optimal_voltage(fc, f, VMAX) == expected
+
+
+# ------------------------------------------------------------------------------ reference model
+
+
+def test_reference_regressor_derivation():
+    """m1 xi' = -f - theta_S . phi_S (DESIGN.md sec 2), checked with the structure's own
+    equation of motion at random states: x1'' from M^-1(gamma f - C x' - K x) - xg'' and
+    q' = -2 zeta w q + w^2 x1 + xg''. Agreement to rounding of ~1e4 N terms (1e-9 relative)."""
+    p = sfm.dyke1996_params()
+    m, c, k = sfm.mck_matrices(p)
+    theta_s = np.array(cl.structure_theta(p))
+    zeta, w = 0.5, 30.0
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        x = rng.normal(0, 1e-3, 3)
+        xd = rng.normal(0, 3e-2, 3)
+        q, xg, f = rng.normal(0, 0.05), rng.normal(0, 3.0), rng.normal(0, 500.0)
+        gamma = np.array([-1.0, 0.0, 0.0])
+        xdd = np.linalg.solve(m, gamma * f - c @ xd - k @ x) - xg
+        qd = -2 * zeta * w * q + w ** 2 * x[0] + xg
+        lhs = p.masses_kg[0] * (xdd[0] + qd)
+        phi = np.array([x[0], x[1], xd[0], xd[1], 2 * zeta * w * q - w ** 2 * x[0]])
+        rhs = -f - theta_s @ phi
+        assert lhs == pytest.approx(rhs, rel=1e-9, abs=1e-9 * (abs(f) + 1e4))
+
+
+def _reference_model_response(xg, zeta, w, h):
+    """x1 of x'' + 2 zeta w x' + w^2 x = -xg'' with xg'' held over each step (exact ZOH)."""
+    a = np.array([[0.0, 1.0], [-w * w, -2 * zeta * w]])
+    b = np.array([[0.0], [-1.0]])
+    aug = np.zeros((3, 3))
+    aug[:2, :2] = a
+    aug[:2, 2:] = b
+    e = linalg.expm(aug * h)
+    ad, bd = e[:2, :2], e[:2, 2]
+    s = np.zeros(2)
+    out = np.empty(len(xg))
+    for k, g in enumerate(xg):
+        out[k] = s[0]
+        s = ad @ s + bd * g
+    return out
+
+
+def _step_integral_matrix(params, zeta, w, h):
+    """Matrix J with int_0^h [s(t); q(t)] dt = J [s_k; q_k; xg_k; f_k; x1_k] for the shear
+    frame (state s = [x; x']) and the law's reference filter q' = -2 zeta w q + w^2 x1_k + xg,
+    all inputs held over the step: one matrix exponential of the system augmented with its
+    integral (Van Loan 1978), independent of the code under test."""
+    A, B = sfm.state_space(params)
+    n2 = A.shape[0]
+    nz = n2 + 1
+    F = np.zeros((nz, nz))
+    F[:n2, :n2] = A
+    F[n2, n2] = -2 * zeta * w
+    Gm = np.zeros((nz, 3))  # inputs (xg, f, x1_k)
+    Gm[:n2, 0:2] = B
+    Gm[n2, 0] = 1.0
+    Gm[n2, 2] = w * w
+    M = np.zeros((2 * nz + 3, 2 * nz + 3))
+    M[:nz, :nz] = F
+    M[:nz, nz:nz + 3] = Gm
+    M[nz + 3:, :nz] = np.eye(nz)
+    E = linalg.expm(M * h)
+    return E[nz + 3:, :nz + 3]
+
+
+def test_reference_controller_with_ideal_actuator():
+    """Adaptive reference control with f = fc (ideal active actuator, ZOH) on a structure
+    whose parameters differ from the nominal ones by +-30 %.
+
+    README "Lyapunov function, sampled": with V = m1 xi^2/2 + e^T P^-1 e/2 the sampled loop
+    satisfies exactly (projection inactive)
+    ``V_k+1 - V_k = -h kappa xi_k^2 + E_k``,
+    ``E_k = xi_k R_k + m1 (xi_k+1 - xi_k)^2/2 + h^2 xi_k^2 phi_k^T P phi_k / 2``,
+    ``R_k = -int_0^h theta_S . (phi(t) - phi_k) dt`` (phi's 5th entry with the held x1_k).
+    Checks: (1) that identity, with R_k from an independent exact integral over the step, to
+    rounding; (2) E_k is the discretisation excess: summed over the run it is small against
+    V_1 and halves with h (first order); (3) int kappa xi^2 <= V_1 + sum E_k, so xi -> 0 in the
+    mean square; (4) floor 1 follows the reference model driven by the same xg''.
+    """
+    true = sfm.ShearFrameParams(masses_kg=(98.3 * 1.3, 98.3 * 0.7, 98.3 * 1.2),
+                                stiffnesses_N_per_m=(5.16e5 * 0.7, 6.84e5 * 1.3, 6.84e5 * 0.8),
+                                damping_N_s_per_m=(125.0 * 1.3, 50.0 * 0.7, 50.0 * 1.3))
+    # Estimates start at the Dyke (1996) nominal values. Tracking needs an error bandwidth
+    # kappa/m1 well above the first mode (34 rad/s) and adaptation faster than the default
+    # (tuned for the semi-active damper, README "Reference controller defaults"):
+    # kappa = 3e4 N s/m (300 1/s; h kappa = 0.3 m1_min, 7x below the limit 2 m1_min),
+    # P = 0.1 theta_S0^2.
+    th0 = np.array(cl.ControllerConfig().structure_initial_estimates)
+    cfg = _cfg(kappa_N_s_per_m=3e4, P_diag=tuple(0.1 * th0 ** 2))
+    theta_true = np.array(cl.structure_theta(true))
+    m1 = true.masses_kg[0]
+    P = np.array(cfg.P_diag)
+    kappa = cfg.kappa_N_s_per_m
+    a, w2 = 2 * cfg.zeta * cfg.omega_rad_per_s, cfg.omega_rad_per_s ** 2
+    duration = 8.0
+    rng = np.random.default_rng(2)
+    # band-limited random ground acceleration: white noise held 5 ms, RMS 2 m/s^2
+    xg_5ms = rng.normal(0.0, 2.0, int(duration / 5e-3) + 1)
+
+    def run(h):
+        n = int(round(duration / h))
+        xg = xg_5ms[(np.arange(n) * h / 5e-3 + 1e-9).astype(int)]
+        law = cl.MRControllerLaw(cfg, 3)
+        frame = sfm.ShearFrame(true)
+        J = _step_integral_matrix(true, cfg.zeta, cfg.omega_rad_per_s, h)
+        f = 0.0
+        V, xi, x1, R, phis = (np.empty(n + 1), np.empty(n + 1), np.empty(n + 1), np.empty(n),
+                              np.empty((n + 1, 5)))
+        assert law.state_names()[33] == "q_m_per_s"
+        for k in range(n + 1):
+            s = np.concatenate([frame.displacement_m, frame.velocity_m])
+            q = law.get_state()[33]  # the reference filter state at t_k
+            xi[k] = s[3] + q
+            x1[k] = s[0]
+            e = np.array(law.theta_S_hat) - theta_true
+            V[k] = 0.5 * m1 * xi[k] ** 2 + 0.5 * np.sum(e * e / P)
+            phis[k] = (s[0], s[1], s[3], s[4], a * q - w2 * s[0])
+            if k == n:
+                break
+            law.step(s[0], s[1], s[3], s[4], float(xg[k]), f, [0.0] * 3, h)
+            assert law.xi_m_per_s == xi[k]
+            f = law.command_force_N  # ideal actuator: the command, held over the step
+            integ = J @ np.concatenate([s, [q, xg[k], f, s[0]]])  # int [s; q] dt
+            int_phi = np.array([integ[0], integ[1], integ[3], integ[4],
+                                a * integ[6] - w2 * s[0] * h])
+            R[k] = -(theta_true @ int_phi - h * theta_true @ phis[k])
+            frame.step(float(xg[k]), f, h)
+        E = xi[:n] * R + 0.5 * m1 * np.diff(xi) ** 2 + 0.5 * h * h * xi[:n] ** 2 * (
+            phis[:n] ** 2 @ P)
+        return V, xi, x1, E, xg
+
+    V, xi, x1, E, xg = run(H)
+    n = len(E)
+    dV = np.diff(V)
+    # (1) the identity: both sides are sums of terms ~1e-3 of V; rounding 1e-12 of V
+    np.testing.assert_allclose(dV, -H * kappa * xi[:n] ** 2 + E, rtol=0, atol=1e-12 * V.max())
+    # (2) the excess is a discretisation effect: first order in h
+    _, _, _, E2, _ = run(H / 2)
+    ratio = np.sum(np.abs(E)) / np.sum(np.abs(E2))
+    # (3) energy balance, exact consequence of (1) summed (V_n >= 0)
+    assert kappa * H * np.sum(xi[:n] ** 2) <= V[0] + np.sum(E) + 1e-12 * V.max()
+    # (4) floor 1 follows the reference model: x1 - x_ref = G(s)(s + 2 zeta w) xi, small once
+    # the estimates have adapted. Compared over the second half; 10 % of the reference RMS.
+    x_ref = _reference_model_response(xg, cfg.zeta, cfg.omega_rad_per_s, H)
+    half = slice(n // 2, n)
+    err = np.sqrt(np.mean((x1[:n][half] - x_ref[half]) ** 2))
+    ref = np.sqrt(np.mean(x_ref[half] ** 2))
+    print(f"\nreference tracking: rms(x1 - x_ref)/rms(x_ref) = {err / ref:.3g}; "
+          f"rms xi first/second half = {np.sqrt(np.mean(xi[:n // 2] ** 2)):.3g} / "
+          f"{np.sqrt(np.mean(xi[half] ** 2)):.3g} m/s; sum|E_k|/V_0 = "
+          f"{np.sum(np.abs(E)) / V[0]:.3g} (h), ratio h/(h/2) = {ratio:.3g}; "
+          f"max increase of V = {max(dV.max(), 0.0) / V[0]:.3g} V_0")
+    assert np.sum(np.abs(E)) < 0.1 * V[0]  # the excess is a small fraction of V_0 ...
+    assert 1.6 < ratio < 2.4  # ... and first order in h
+    assert err <= 0.1 * ref
+
+
+# ------------------------------------------------------------------------------ identification
+
+
+def _balanced_regressor_history(p, xd, volt):
+    """psi_N = S phi_N (balanced coordinates, with the a0 sensitivity column) along the TRUE
+    state of a LuGre plant p: the regression vector of the matched problem."""
+    S = np.array(cl.balanced_coordinate_scale(p, VMAX))
+    s1, a0 = p.sigma_1_N_s_per_m, p.a0_per_m
+    th = p.theta()
+    z = w = 0.0
+    out = np.empty((len(xd), 5))
+    v_prev = 0.0
+    for k, x in enumerate(xd):
+        ax = abs(x)
+        g = th[0] + th[1] * v_prev - th[2] * ax
+        phi = np.array([z, z * v_prev, -ax * z + g * w / s1, x, x * v_prev]) * S
+        out[k] = phi / math.sqrt(1.0 + phi @ phi)
+        w = cl.observer_sensitivity_step(w, z, x, a0, 0.0, H)
+        z = dm.lugre_z_step(z, x, a0, H)
+        v_prev = volt[k]
+    return out
+
+
+def test_identification_input_is_persistently_exciting():
+    # PE: the smallest eigenvalue of the information matrix sum psi_N psi_N^T h over every
+    # 5 s window is bounded away from 0. 1e-4 s per 5 s window corresponds to a convergence
+    # rate Gamma * lambda_min / 5 s >= 0.02 1/s at Gamma = 1000 1/s in the weakest direction.
+    xd, volt = _pe_damper_input(NOMINAL.a0_per_m, 40.0, seed=1)
+    psi = _balanced_regressor_history(NOMINAL, xd, volt)
+    win = int(5.0 / H)
+    lams = []
+    for s0 in range(0, len(xd) - win + 1, win // 2):
+        m = psi[s0:s0 + win].T @ psi[s0:s0 + win] * H
+        lams.append(np.linalg.eigvalsh(m)[0])
+    print(f"\nPE: min over 5 s windows of lambda_min(sum psi_N psi_N^T h) = {min(lams):.3g} s "
+          f"(max {max(lams):.3g} s)")
+    assert min(lams) > 1e-4
+
+
+def test_identification_converges_on_matched_lugre_plant():
+    """All five physical estimates reach the true parameters within 2 % from +-30 % and stay
+    there, on the PE input, with the default gains and the default nominal damper as truth.
+
+    The time to enter (and stay in) the 2 % band is printed: compare with the paper's
+    "within two seconds" (README "Convergence time": this damper's z transitions are faster
+    than the 1 ms sample, so a0 is only seen in the slow segments).
+    """
+    true = NOMINAL
+    phys = _physical(true)
+    init = phys * np.array([1.3, 0.7, 1.3, 0.7, 1.3])
+    cfg = _cfg(strategy=cl.STRATEGY_PASSIVE, damper_initial_estimates=tuple(init),
+               damper_coordinate_nominal=tuple(phys))
+    xd, volt = _pe_damper_input(true.a0_per_m, 45.0, seed=1)
+    _, est, fhat, f = _run_identification(cfg, dm.LuGreDamper(true, VMAX), xd, volt)
+    rel = np.abs(est / phys - 1.0)
+    inside = np.all(rel < 0.02, axis=1)
+    last_out = np.nonzero(~inside)[0]
+    t_conv = 0.0 if len(last_out) == 0 else (last_out[-1] + 1) * H
+    print(f"\nmatched LuGre: all five estimates within 2 % from t = {t_conv:.2f} s "
+          f"(paper: within 2 s); final relative errors {np.round(rel[-1], 5)}")
+    assert np.all(rel[-int(5.0 / H):] < 0.02)  # the last 5 s inside the band
+
+
+def test_gain_limit_of_the_discrete_gradient_law():
+    """h psi_N^T Gamma psi_N < 2 is the stability limit of the explicit-Euler gradient law.
+
+    On a matched linear regression (the true z, so e_k+1 = (I - h Gamma psi_N psi_N^T) e_k
+    exactly) the raw law - re-implemented here - with Gamma = gamma I and mu tiny (|psi_N| ~ 1)
+    converges just below h gamma = 2 (V = e^T Gamma^-1 e never increases) and diverges just
+    above (V never decreases and grows by orders of magnitude). validate_step_size accepts the
+    first and rejects the second.
+    """
+    xd, volt = _pe_damper_input(NOMINAL.a0_per_m, 4.0, seed=4)
+    S = np.array(cl.balanced_coordinate_scale(NOMINAL, VMAX))
+    z = 0.0
+    rows = []
+    v_prev = 0.0
+    for k, x in enumerate(xd):
+        rows.append(np.array(dm.lugre_regressor(z, x, v_prev)) * S)
+        z = dm.lugre_z_step(z, x, NOMINAL.a0_per_m, H)
+        v_prev = volt[k]
+    psi = np.array(rows)
+    mu = 1e-6  # N^2: |psi_N|^2 = 1 - mu/|psi|^2 within 1e-6 of 1 whenever |psi| > 1 N
+    e0 = np.array([0.3, -0.3, 0.3, -0.3, 0.3])  # relative errors in balanced coordinates
+    results = {}
+    for hg in (1.98, 2.02):
+        gamma = hg / H
+        e = e0.copy()
+        V = [e @ e / gamma]
+        g = []
+        for ps in psi:
+            n2 = mu + ps @ ps
+            eps = ps @ e  # matched: eps = psi . (vartheta_hat - vartheta)
+            e = e - H * gamma * ps * eps / n2
+            V.append(e @ e / gamma)
+            g.append(H * gamma * (ps @ ps) / n2)  # the per-step gain h psi_N^T Gamma psi_N
+        results[hg] = (np.array(V), np.array(g))
+    # derived: V_k+1 - V_k = -h eps_N^2 (2 - g_k) / ... has the sign of g_k - 2 (rounding 1e-12)
+    for V, g in results.values():
+        dV = np.diff(V)
+        assert np.all(dV[g < 2.0] <= 1e-12 * V[:-1][g < 2.0])
+        assert np.all(dV[g > 2.0] >= -1e-12 * V[:-1][g > 2.0])
+    (v_lo, g_lo), (v_hi, g_hi) = results[1.98], results[2.02]
+    assert np.all(g_lo < 2.0) and np.mean(g_hi > 2.0) > 0.9
+    assert v_lo[-1] < 0.5 * v_lo[0]  # slow (the error along psi flips sign each step) but sure
+    assert v_hi[-1] > 1e3 * v_hi[0]
+    # the law's own step-size check, at the same products h * Gamma
+    cfg = _cfg(Gamma_diag=(1000.0,) * 5)
+    cl.validate_step_size(cfg, 1.98e-3)
+    with pytest.raises(ValueError, match="gradient") as err:
+        cl.validate_step_size(cfg, 2.02e-3)
+    assert "2.02" in str(err.value) and "< 2" in str(err.value)
+
+
+def test_law_gradient_step_equals_the_raw_law():
+    # One identification step of the law against the formula of eq 5 in balanced coordinates,
+    # re-implemented here: theta+ = theta - h S Gamma S phi eps / (mu + |S phi|^2). a0
+    # sensitivity off (its w is 0 at the start anyway), no projection active. 1e-13 relative.
+    init = _physical(NOMINAL) * np.array([1.1, 0.9, 1.05, 0.95, 1.1])
+    cfg = _cfg(strategy=cl.STRATEGY_PASSIVE, damper_initial_estimates=tuple(init),
+               damper_coordinate_nominal=tuple(_physical(NOMINAL)), a0_sensitivity=False,
+               Gamma_diag=(100.0, 200.0, 300.0, 400.0, 500.0), mu=3.0)
+    law = cl.MRControllerLaw(cfg, 3)
+    law.set_state((1.2, 1.5e-5) + law.get_state()[2:])  # v_prev = 1.2 V, z_hat = 15 um
+    th0 = np.array(law.theta_M_hat)
+    xd = 0.12
+    phi = np.array(dm.lugre_regressor(1.5e-5, xd, 1.2))
+    f = th0 @ phi - 3.0  # a 3 N error: the step stays far inside the projection box
+    eps = th0 @ phi - f
+    S = np.array(cfg.theta_M_scale())
+    G = np.array(cfg.Gamma_diag)
+    expected = th0 - H * S * G * S * phi * eps / (cfg.mu + np.sum((S * phi) ** 2))
+    assert law.step_identification(xd, f, 0.5, H) == pytest.approx(eps, rel=1e-13)
+    np.testing.assert_allclose(law.theta_M_hat, expected, rtol=1e-13)
+
+
+def test_spencer_plant_prediction_error():
+    """Model mismatch: identification on the Spencer Bouc-Wen plant in the paper's test
+    (1.5 cm sinusoid at 2.5 Hz; constant 0, 1.125, 2.25 V), from the default estimates.
+
+    Parameters need not converge (the plant is not a LuGre model). The force prediction NRMSE
+    after 2 s (one period, 2.0-2.4 s) is printed next to that of the fixed nominal model
+    (Gamma = 0). Loose bound with its reason: the adaptive prediction may not be worse than
+    the fixed fit (it starts from it and follows the gradient of the same error), with 10 %
+    slack for the lag of a gradient law on a periodic signal, and below 0.5 (the nominal
+    model's fit error over its own sinusoid set is LUGRE_FIT_SPENCER_NRMSE ~ 0.43).
+    """
+    t = np.arange(int(2.4 / H)) * H
+    w = 2 * np.pi * 2.5
+    xd = 0.015 * w * np.cos(w * t)
+    window = slice(int(2.0 / H), len(t))
+    lines = []
+    for volt in (0.0, 1.125, 2.25):
+        nrmse = {}
+        for name, gam in (("adaptive", cl.ControllerConfig().Gamma_diag), ("fixed", (0.0,) * 5)):
+            cfg = _cfg(strategy=cl.STRATEGY_PASSIVE, Gamma_diag=gam)
+            plant = dm.SpencerBoucWenDamper(dm.PRESETS["spencer1997"], VMAX)
+            _, _, fhat, f = _run_identification(cfg, plant, xd, np.full(len(t), volt))
+            r = fhat[window] - f[window]
+            nrmse[name] = np.sqrt(np.mean(r ** 2)) / np.sqrt(np.mean(f[window] ** 2))
+        lines.append(f"{volt:5.3f} V: NRMSE adaptive {nrmse['adaptive']:.3f}, "
+                     f"fixed nominal {nrmse['fixed']:.3f}")
+        assert nrmse["adaptive"] <= 1.1 * nrmse["fixed"]
+        assert nrmse["adaptive"] < 0.5
+    print("\nSpencer plant, force prediction after 2 s:\n  " + "\n  ".join(lines))
+
+
+def test_eq6_keeps_gamma_symmetric_positive_definite_and_capped():
+    # Eq 6 with forgetting: Gamma stays symmetric positive definite (Sherman-Morrison form of
+    # the inverse update) and its trace never exceeds the cap; the a posteriori per-step gain
+    # h psi_N^T Gamma_k+1 psi_N stays below 1/lambda2 (README "Eq 6").
+    cfg = _cfg(strategy=cl.STRATEGY_PASSIVE, lambda1=2.0, lambda2=1.0, Gamma_trace_max=8000.0,
+               Gamma_diag=(400.0,) * 5)
+    xd, volt = _pe_damper_input(NOMINAL.a0_per_m, 3.0, seed=8)
+    law, est, _, _ = _run_identification(cfg, dm.LuGreDamper(NOMINAL, VMAX), xd, volt)
+    G = np.array(law.Gamma)
+    assert np.allclose(G, G.T, rtol=0, atol=1e-12 * np.abs(G).max())
+    assert np.linalg.eigvalsh(G)[0] > 0.0
+    assert np.trace(G) <= 8000.0 * (1 + 1e-12)
+    assert np.all(np.isfinite(est))
+
+
+# ------------------------------------------------------------------------------ clipped-optimal
+
+
+def _care_by_hamiltonian(A, B, Q, R, N):
+    """Stabilising solution of A'P + PA - (PB + N) R^-1 (B'P + N') + Q = 0 from the stable
+    invariant subspace of the Hamiltonian (Laub 1979), written independently of scipy's CARE."""
+    Ri = np.linalg.inv(R)
+    Ah = A - B @ Ri @ N.T
+    Qh = Q - N @ Ri @ N.T
+    Hm = np.block([[Ah, -B @ Ri @ B.T], [-Qh, -Ah.T]])
+    vals, vecs = np.linalg.eig(Hm)
+    stable = vecs[:, vals.real < 0]
+    n = A.shape[0]
+    assert stable.shape[1] == n
+    X1, X2 = stable[:n], stable[n:]
+    return np.real(X2 @ np.linalg.inv(X1))
+
+
+def test_lqr_and_kalman_gains_against_hamiltonian_method():
+    cfg = cl.ControllerConfig(strategy=cl.STRATEGY_CLIPPED_OPTIMAL)
+    d = cl.design_lqg(cfg.nominal_structure(), cfg.lqg_accel_weight_s4_per_m2,
+                      cfg.lqg_force_weight_per_N2, cfg.lqg_ground_accel_intensity_m2_per_s3,
+                      cfg.lqg_accel_noise_intensity_m2_per_s3, cfg.lqg_disp_noise_intensity_m2_s)
+    P = _care_by_hamiltonian(d.A, d.Bu, d.Qxx, d.Ruu, d.Qxu)
+    K = np.linalg.solve(d.Ruu, d.Bu.T @ P + d.Qxu.T)
+    # two solvers of a well-conditioned 6x6 Riccati equation: 1e-7 relative
+    np.testing.assert_allclose(d.K, K, rtol=1e-7, atol=1e-7 * np.abs(K).max())
+    assert np.all(np.linalg.eigvals(d.A - d.Bu @ d.K).real < 0)
+    Pf = _care_by_hamiltonian(d.A.T, d.Cy.T, d.Bw @ d.W @ d.Bw.T, d.V,
+                              np.zeros((d.A.shape[0], d.Cy.shape[0])))
+    Lk = Pf @ d.Cy.T @ np.linalg.inv(d.V)
+    np.testing.assert_allclose(d.L_kf, Lk, rtol=1e-6, atol=1e-6 * np.abs(Lk).max())
+    assert np.all(np.linalg.eigvals(d.A - d.L_kf @ d.Cy).real < 0)
+
+
+def test_discrete_kalman_gain_tends_to_continuous():
+    # The sampled filter's measurement gain over h tends to the continuous gain L_kf as h -> 0
+    # with a first-order error: halving h (10 -> 5 us) roughly halves the difference (ratio in
+    # [1.6, 2.4] for first order), and at 5 us it is below 5 % of |L_kf|.
+    cfg = cl.ControllerConfig(strategy=cl.STRATEGY_CLIPPED_OPTIMAL)
+    d = cl.design_lqg(cfg.nominal_structure(), cfg.lqg_accel_weight_s4_per_m2,
+                      cfg.lqg_force_weight_per_N2, cfg.lqg_ground_accel_intensity_m2_per_s3,
+                      cfg.lqg_accel_noise_intensity_m2_per_s3, cfg.lqg_disp_noise_intensity_m2_s)
+    errs = []
+    for h in (1e-5, 5e-6):
+        M = cl.discretize_kalman(d, h)["M"]
+        errs.append(np.abs(M / h - d.L_kf).max())
+    scale = np.abs(d.L_kf).max()
+    print(f"\n|M/h - L_kf|/|L_kf| at 10, 5 us: {errs[0] / scale:.3g}, {errs[1] / scale:.3g}")
+    assert 1.6 < errs[0] / errs[1] < 2.4
+    assert errs[1] < 0.05 * scale
+
+
+def test_discrete_kalman_matrices_against_expm():
+    # Phi and Gu from the Van Loan exponential against scipy's expm of A and a quadrature of
+    # e^(A t) Bu (Simpson, 200 panels: error ~1e-12 relative over 1 ms).
+    cfg = cl.ControllerConfig(strategy=cl.STRATEGY_CLIPPED_OPTIMAL)
+    d = cl.design_lqg(cfg.nominal_structure(), 1e6, 1.0, 1.0, 0.04, 1e-8)
+    r = cl.discretize_kalman(d, H)
+    np.testing.assert_allclose(r["Phi"], linalg.expm(d.A * H), rtol=1e-12, atol=1e-14)
+    ts = np.linspace(0.0, H, 401)
+    vals = np.array([linalg.expm(d.A * t) @ d.Bu[:, 0] for t in ts])
+    from scipy.integrate import simpson
+    gu = simpson(vals, x=ts, axis=0)
+    np.testing.assert_allclose(r["Gu"][:, 0], gu, rtol=1e-9, atol=1e-9 * np.abs(gu).max())
+
+
+# ------------------------------------------------------------------------------ robustness, API
+
+
+def _random_measurements(rng, n_stories, huge):
+    scale = np.array([1e-3, 2e-3, 5e-2, 8e-2, 3.0, 800.0] + [5.0] * n_stories)
+    m = rng.standard_normal(6 + n_stories) * scale
+    if huge:
+        pick = rng.random(6 + n_stories) < 0.3
+        m[pick] = rng.choice([1e300, -1e300, 1e15, -1e15, 1e-300, 0.0], pick.sum())
+    return m
+
+
+@pytest.mark.parametrize("strategy", [cl.STRATEGY_PASSIVE, cl.STRATEGY_ADAPTIVE,
+                                      cl.STRATEGY_CLIPPED_OPTIMAL])
+def test_voltage_in_range_and_everything_finite_under_random_inputs(strategy):
+    rng = np.random.default_rng(strategy)
+    law = cl.MRControllerLaw(_cfg(strategy=strategy), 3)
+    for k in range(3000):
+        m = _random_measurements(rng, 3, huge=k % 3 == 0)
+        v = law.step(*m[:6], m[6:].tolist(), H)
+        assert 0.0 <= v <= VMAX
+        diag = (law.command_force_N, law.estimated_force_N, law.identification_error_N,
+                law.z_hat_m, law.xi_m_per_s, law.voltage_V)
+        assert all(math.isfinite(x) for x in diag)
+        assert all(math.isfinite(x) for x in law.get_state())
+    lo = np.array(law.config.theta_M_bounds()[0])
+    hi = np.array(law.config.theta_M_bounds()[1])
+    th = np.array(law.theta_M_hat)
+    assert np.all((lo <= th) & (th <= hi))
+    assert law.saturation_count > 0
+
+
+@pytest.mark.parametrize("index,name", [(0, "x1_m"), (1, "x2_m"), (2, "v1_m_per_s"),
+                                        (3, "v2_m_per_s"), (4, "ground_accel_m_per_s2"),
+                                        (5, "damper_force_N")])
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_non_finite_measurement_rejected_by_name(index, name, bad):
+    law = cl.MRControllerLaw(_cfg(), 3)
+    m = [0.0] * 6
+    m[index] = bad
+    with pytest.raises(ValueError, match=name) as err:
+        law.step(*m, [0.0, 0.0, 0.0], H)
+    assert "must be finite" in str(err.value)
+
+
+def test_non_finite_acceleration_and_wrong_length_rejected():
+    law = cl.MRControllerLaw(_cfg(strategy=cl.STRATEGY_CLIPPED_OPTIMAL), 3)
+    with pytest.raises(ValueError, match=r"abs_accel_m_per_s2\[1\]"):
+        law.step(0, 0, 0, 0, 0, 0, [0.0, math.nan, 0.0], H)
+    with pytest.raises(ValueError, match="n_stories = 3 entries"):
+        law.step(0, 0, 0, 0, 0, 0, [0.0, 0.0], H)
+    with pytest.raises(ValueError, match="dt_s"):
+        law.step(0, 0, 0, 0, 0, 0, [0.0] * 3, -1e-3)
+
+
+@pytest.mark.parametrize("field,value,fragment", [
+    ("strategy", 4, "must be one of"),
+    ("v_max_V", 0.0, "must be finite and > 0"),
+    ("passive_voltage_V", -1.0, "must be finite and >= 0"),
+    ("zeta", math.nan, "must be finite"),
+    ("lambda2", 2.0, "0 <= lambda2 < 2"),
+    ("observer_gain_L", 1.0, "L <= 1/sigma_1"),
+    ("mu", 0.0, "must be finite and > 0"),
+    ("Gamma_diag", (1.0, 2.0), "must have 5 entries"),
+    ("Gamma_diag", (1.0, -2.0, 1.0, 1.0, 1.0), "Gamma_diag[1]"),
+    ("damper_initial_estimates", (1.0,) * 5, "must lie within the bounds"),
+    ("structure_lower_bounds", cl.ControllerConfig().structure_lower_bounds[:4] + (0.0,), "m1"),
+    ("a0_sensitivity", 1, "True or False"),
+    ("nominal_masses_kg", (98.3, -1.0, 98.3), "mass[2]"),
+])
+def test_config_validation_messages(field, value, fragment):
+    with pytest.raises(ValueError) as err:
+        _cfg(**{field: value})
+    msg = str(err.value)
+    assert f"ControllerConfig.{field}" in msg or "nominal structure" in msg
+    assert fragment in msg
+    if not isinstance(value, tuple):
+        assert repr(value) in msg or repr(float(value)) in msg
+
+
+def test_clipped_optimal_requires_matching_story_count():
+    with pytest.raises(ValueError, match="n_stories"):
+        cl.MRControllerLaw(_cfg(strategy=cl.STRATEGY_CLIPPED_OPTIMAL), 4)
+
+
+@pytest.mark.parametrize("kw", [dict(strategy=cl.STRATEGY_PASSIVE),
+                                dict(strategy=cl.STRATEGY_ADAPTIVE),
+                                dict(strategy=cl.STRATEGY_ADAPTIVE, lambda1=1.0, lambda2=1.0,
+                                     Gamma_diag=(300.0,) * 5, observer_gain_L=1e-5),
+                                dict(strategy=cl.STRATEGY_CLIPPED_OPTIMAL)])
+def test_state_round_trip_reproduces_bit_for_bit(kw):
+    rng = np.random.default_rng(3)
+    data = [_random_measurements(rng, 3, huge=False) for _ in range(700)]
+    a = cl.MRControllerLaw(_cfg(**kw), 3)
+    for m in data[:500]:
+        a.step(*m[:6], m[6:].tolist(), H)
+    state = a.get_state()
+    assert len(state) == len(a.state_names())
+    b = cl.MRControllerLaw(_cfg(**kw), 3)
+    b.set_state(state)
+    assert b.get_state() == state
+    for m in data[500:]:
+        va = a.step(*m[:6], m[6:].tolist(), H)
+        vb = b.step(*m[:6], m[6:].tolist(), H)
+        assert va == vb
+        assert a.get_state() == b.get_state()
+    with pytest.raises(ValueError, match="len"):
+        b.set_state(state[:-1])
+    with pytest.raises(ValueError, match="must be finite"):
+        b.set_state((math.nan,) + state[1:])
+
+
+def test_passive_strategy_voltage_and_clip():
+    law = cl.MRControllerLaw(_cfg(strategy=cl.STRATEGY_PASSIVE, passive_voltage_V=5.0), 3)
+    assert law.step(0, 0, 0.1, 0, 0, 10.0, [0.0] * 3, H) == VMAX
+    law = cl.MRControllerLaw(_cfg(strategy=cl.STRATEGY_PASSIVE, passive_voltage_V=1.0), 3)
+    assert law.step(0, 0, 0.1, 0, 0, 10.0, [0.0] * 3, H) == 1.0
+
+
+def test_balanced_scale_equalises_term_rms():
+    # By construction every psi_i = S_i phi_i has the same RMS on the reference sinusoid;
+    # recomputed here with numpy over the same motion (an independent loop): 1e-12 relative.
+    S = np.array(cl.balanced_coordinate_scale(NOMINAL, VMAX))
+    w = 2 * np.pi * cl.BALANCE_FREQUENCY_HZ
+    n = int(round(1 / (cl.BALANCE_FREQUENCY_HZ * H)))
+    z, rows = 0.0, []
+    for k in range(2 * n):
+        xd = cl.BALANCE_AMPLITUDE_M * w * math.cos(w * k * H)
+        if k >= n:
+            rows.append(dm.lugre_regressor(z, xd, VMAX / 2))
+        z = dm.lugre_z_step(z, xd, NOMINAL.a0_per_m, H)
+    rms = np.sqrt(np.mean((np.array(rows) * S) ** 2, axis=0))
+    np.testing.assert_allclose(rms, rms.mean(), rtol=1e-12)
