@@ -32,7 +32,15 @@ def inputs_at(names_units, k, h):
     return out
 
 
-def bench(path, steps, repeats, h=1e-3):
+# Variants benchmarked per FMU: (label, parameters)
+VARIANTS = {
+    "MRController": [("passive", {"strategy": 1}), ("adaptive", {"strategy": 2}),
+                     ("clipped-optimal", {"strategy": 3})],
+    "MRDamper": [("Bouc-Wen", {"model": 2}), ("LuGre", {"model": 1})],
+}
+
+
+def bench(path, steps, repeats, parameters=None, h=1e-3):
     do_step, full = [], []
     with FmuInstance(path, path.stem) as fmu:
         md = fmu.model_description
@@ -40,7 +48,7 @@ def bench(path, steps, repeats, h=1e-3):
         in_vr = fmu.vrs([n for n, _ in ins])
         out_vr = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
         raw = fmu.fmu
-        fmu.setup()
+        fmu.setup(parameters=parameters)
         k = 0
         for _ in range(repeats):
             t_step, t_full = [], []
@@ -71,10 +79,12 @@ def main():
         folder = args.fmus or Path(tmp)
         if args.fmus is None:
             build.build_all(folder)
-        print(f"{'FMU':<14}{'doStep [us]':>13}{'set+doStep+get [us]':>22}{'inputs':>8}{'outputs':>9}")
+        print(f"{'FMU':<30}{'doStep [us]':>13}{'set+doStep+get [us]':>22}{'inputs':>8}{'outputs':>9}")
         for path in sorted(folder.glob("*.fmu")):
-            step_us, full_us, n_in, n_out = bench(path, args.steps, args.repeats)
-            print(f"{path.stem:<14}{step_us:>13.1f}{full_us:>22.1f}{n_in:>8}{n_out:>9}")
+            for label, params in VARIANTS.get(path.stem, [("", None)]):
+                step_us, full_us, n_in, n_out = bench(path, args.steps, args.repeats, params)
+                name = f"{path.stem} ({label})" if label else path.stem
+                print(f"{name:<30}{step_us:>13.1f}{full_us:>22.1f}{n_in:>8}{n_out:>9}")
         print(f"(median over {args.repeats} repeats of the per-step median of {args.steps} steps of 1 ms)")
 
 

@@ -8,6 +8,8 @@ from pathlib import Path
 
 from . import build as fmu_build
 
+DEFAULT_RESULTS = Path("results")
+
 
 def _positive_stories(text: str) -> int:
     try:
@@ -52,6 +54,79 @@ def cmd_validate(args) -> int:
     return 1 if failed else 0
 
 
+def progress_bars(desc: str, total: int):
+    """A tqdm bar for one run (shown on a terminal; tqdm stays quiet when stderr is not one)."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="step", unit_scale=True, leave=False, disable=None,
+               mininterval=0.5)
+    state = {"done": 0}
+
+    def update(k, n):
+        bar.update(k - state["done"])
+        state["done"] = k
+        if k >= n:
+            bar.close()
+
+    return update
+
+
+def _load_scenario(path):
+    from . import scenario as sc
+
+    return sc.load(path) if path else sc.Scenario(name="default")
+
+
+def cmd_run(args) -> int:
+    from . import experiments, metrics
+
+    s = _load_scenario(args.scenario)
+    out = Path(args.out) if args.out else DEFAULT_RESULTS / s.name
+    out.mkdir(parents=True, exist_ok=True)
+    with experiments.fmu_folder(s.structure.stories, args.fmus) as paths:
+        motion = experiments.sc.ground_motion(s)
+        steps = int(round(experiments.duration_of(s, motion) / s.simulation.step_s))
+        result, resp = experiments.run_scenario(s, paths, progress_bars(s.name, steps))
+    summary = metrics.summary(resp)
+    csv_path = result.write_csv(out / f"{s.name}.csv")
+    json_path = result.write_json(out / f"{s.name}.json", scenario=s.to_dict(), metrics=summary)
+    print(f"{s.name}: {len(result)} rows, {result.info.get('wall_time_s', float('nan')):.2f} s wall time")
+    for i, (pk, rms) in enumerate(zip(summary["peak_abs_accel_m_per_s2"], summary["rms_abs_accel_m_per_s2"]), 1):
+        print(f"  floor {i}: peak {pk:.3f} m/s2, rms {rms:.3f} m/s2, peak drift {1e3 * summary['peak_drift_m'][i - 1]:.3f} mm")
+    if summary.get("peak_damper_force_N") is not None:
+        print(f"  peak damper force {summary['peak_damper_force_N']:.1f} N")
+    print(f"wrote {csv_path} and {json_path}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from . import experiments
+
+    s = _load_scenario(args.scenario)
+    out = Path(args.out) if args.out else DEFAULT_RESULTS / "compare"
+    with experiments.fmu_folder(s.structure.stories, args.fmus) as paths:
+        report = experiments.compare(s, out, paths, progress=progress_bars)
+    print(report["table"])
+    print("\nJ1-J6, J11-J14: Ohtori et al. (2004) criteria, normalised by the uncontrolled run of the same motion")
+    for f in report["files"]:
+        print(f"wrote {f}")
+    return 0
+
+
+def cmd_hysteresis(args) -> int:
+    from . import experiments
+
+    out = Path(args.out) if args.out else DEFAULT_RESULTS / "hysteresis"
+    with experiments.fmu_folder(3, args.fmus) as paths:
+        report = experiments.hysteresis(out, paths, preset=args.preset, progress=progress_bars)
+    for row in report["rows"]:
+        print(f"{row['voltage_V']:5.3f} V: peak force {row['peak_force_N']:7.1f} N, "
+              f"identified-model force NRMSE over the last period {row['nrmse_last_period']:.3f}")
+    for f in report["files"]:
+        print(f"wrote {f}")
+    return 0
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mr-cosim",
@@ -68,6 +143,24 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", nargs="?", default=str(fmu_build.DEFAULT_OUT_DIR),
                    help="folder with the FMUs (default: %(default)s)")
     p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("run", help="run one scenario (TOML); write the time histories (CSV) and a JSON summary")
+    p.add_argument("scenario", nargs="?", help="scenario file (default: the default benchmark)")
+    p.add_argument("--out", help="output folder (default: results/<scenario name>)")
+    p.add_argument("--fmus", type=Path, help="folder with prebuilt FMUs (default: build them)")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("compare", help="every strategy on El Centro and on random ground motion (paper Fig 5)")
+    p.add_argument("scenario", nargs="?", help="base scenario (default: the default benchmark)")
+    p.add_argument("--out", help="output folder (default: results/compare)")
+    p.add_argument("--fmus", type=Path, help="folder with prebuilt FMUs (default: build them)")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("hysteresis", help="damper force-velocity loops at constant voltages, plant vs identified model (paper Fig 3)")
+    p.add_argument("--out", help="output folder (default: results/hysteresis)")
+    p.add_argument("--preset", default="spencer1997", help="plant damper preset (default: %(default)s)")
+    p.add_argument("--fmus", type=Path, help="folder with prebuilt FMUs (default: build them)")
+    p.set_defaults(func=cmd_hysteresis)
     return parser
 
 
@@ -75,7 +168,7 @@ def main(argv=None) -> int:
     args = make_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, RuntimeError) as exc:
         print(f"mr-cosim {args.command}: {exc}", file=sys.stderr)
         return 2
 

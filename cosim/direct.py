@@ -1,0 +1,537 @@
+"""The "direct" backend of the master: the FMUs' physics in-process, without FMI.
+
+One small adapter per FMU type (:class:`DirectShearFrame`, :class:`DirectMRDamper`,
+:class:`DirectMRController`) exposes the same variables as the FMU (names, causality, type,
+start value, declared output dependencies: taken from the FMU's own variable table, the one
+place each variable is described) and reproduces the FMU's semantics by calling the physics
+classes directly:
+
+* inputs are stored when set; a setter marks the outputs stale;
+* outputs with direct feedthrough are evaluated lazily, at the current state with the inputs
+  currently set (ShearFrame ``absolute_acceleration[i]`` of ``damper_force``; MRDamper ``force``
+  of ``displacement``, ``velocity``, ``voltage``), exactly like the FMU getters;
+* state outputs are functions of the state (``displacement[i]``, ``z``, ...);
+* the controller's outputs are computed in its step from the inputs of ``t_k`` and held (a
+  sampled controller, no feedthrough); before the first step they are the start values;
+* a rejected step (non-finite input, physics error, non-finite new state) raises
+  :class:`~cosim.fmi_host.FmuCallError` naming the instance, ``fmi2DoStep`` (the FMI call it
+  stands for), the time, status Discard and the reason, as the FMU backend does.
+
+It is a second implementation of the FMU wiring (a test runs both backends on the same system
+and compares every recorded signal), and the baseline of the master's speed benchmark: the
+per-step paths use precomputed index lists and plain floats, no per-step dict building.
+
+Differences from the FMUs, on error paths only: invalid parameters raise at
+``exit_initialization`` (the FMU latches the error and rejects every step, so the error surfaces
+at the first ``fmi2DoStep``); a rejected step is not rolled back (the master stops the run).
+
+Every adapter implements the interface the master uses for both backends:
+
+``name``, ``model``, ``variables`` (name -> :class:`Var`), ``dependencies`` (output -> inputs
+with direct feedthrough), ``enter_initialization(t0, parameters)``, ``exit_initialization()``,
+``reader(names) -> f()`` returning the values in order, ``writer(names) -> f(values)``,
+``stepper() -> f(t, h)``, ``free()``, ``freed``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Mapping, NamedTuple, Optional, Sequence
+
+from .fmi_host import FmuCallError
+
+__all__ = [
+    "Var",
+    "DirectUnit",
+    "DirectShearFrame",
+    "DirectMRDamper",
+    "DirectMRController",
+    "DIRECT_MODELS",
+    "make_direct_unit",
+]
+
+_DISCARD = 2  # fmi2Discard: what the FMUs return for a rejected step
+_ERROR = 3
+
+
+class Var(NamedTuple):
+    """One variable of an instance, as the master sees it (both backends)."""
+
+    name: str
+    causality: str  # "input", "output", "parameter", "local", ...
+    type: str  # "Real" or "Integer"
+    start: Optional[float]
+
+
+def _isfinite(x) -> bool:
+    try:
+        return math.isfinite(x)
+    except TypeError:
+        return False
+
+
+class DirectUnit:
+    """Common part of the direct adapters: variable metadata, parameters, errors.
+
+    Args:
+        name: instance name (used in every error message).
+        table: the FMU's variable table (``fmus._fmu_support.VarSpec`` list, value-reference
+            order), read once for names, causality, type, start values and dependencies.
+        clock: one-element list holding the current communication time (set by the master);
+            only read to name the time in error messages of getters and setters.
+    """
+
+    model = ""
+
+    def __init__(self, name: str, table, clock: Optional[list] = None):
+        self.name = name
+        self.clock = clock if clock is not None else [0.0]
+        self.variables = {s.name: Var(s.name, s.causality, s.type,
+                                      int(s.start) if s.type == "Integer" else float(s.start))
+                          for s in table}
+        self.dependencies = {s.name: tuple(s.depends_on) for s in table if s.causality == "output"}
+        self._param_values = {s.name: self.variables[s.name].start for s in table if s.causality == "parameter"}
+        self._t0 = 0.0
+        self.initialized = False
+        self.freed = False
+        self.messages: list[str] = []
+
+    # -- errors ------------------------------------------------------------------------------
+    def _error(self, function: str, time: Optional[float], detail: str, status: int = _DISCARD) -> FmuCallError:
+        self.messages.append(detail)
+        return FmuCallError(self.name, function, time, status, self.messages[-3:])
+
+    def _check_names(self, names: Sequence[str], causalities: Sequence[str], what: str) -> None:
+        for n in names:
+            var = self.variables.get(n)
+            if var is None:
+                raise KeyError(f"{self.name}: no variable {n!r} in the {self.model} model")
+            if var.causality not in causalities:
+                raise ValueError(f"{self.name}.{n}: is a {var.causality}, cannot be {what}")
+
+    # -- life cycle --------------------------------------------------------------------------
+    def enter_initialization(self, start_time: float = 0.0, parameters: Optional[Mapping] = None) -> None:
+        """Store the parameters (FMU names); the physics is built by :meth:`exit_initialization`."""
+        self._t0 = float(start_time)
+        if parameters:
+            self._check_names(list(parameters), ("parameter",), "set as a parameter")
+            for n, v in parameters.items():
+                self._param_values[n] = int(v) if self.variables[n].type == "Integer" else float(v)
+
+    def exit_initialization(self) -> None:
+        try:
+            self._build()
+        except ValueError as exc:
+            raise self._error("fmi2ExitInitializationMode", self._t0, f"parameter check failed: {exc}",
+                              _ERROR) from exc
+        self.initialized = True
+
+    def _build(self) -> None:  # pragma: no cover - each adapter defines it
+        raise NotImplementedError
+
+    def free(self) -> None:
+        self.freed = True
+
+    # -- generic (slow-path) access, used for recording and for variables off the hot path ---
+    def _value_getter(self, name: str) -> Callable[[], float]:  # pragma: no cover - per adapter
+        raise NotImplementedError
+
+    def _generic_reader(self, names: Sequence[str]) -> Callable[[], list]:
+        fns = [self._value_getter(n) for n in names]
+        return lambda: [f() for f in fns]
+
+
+def _picker(indices: Sequence[int]) -> Callable[[Sequence[float]], list]:
+    """f(seq) -> [seq[i] for i in indices], specialised for contiguous ranges."""
+    idx = list(indices)
+    if idx and idx == list(range(idx[0], idx[0] + len(idx))):
+        a, b = idx[0], idx[0] + len(idx)
+        return lambda seq: seq[a:b]
+    return lambda seq: [seq[i] for i in idx]
+
+
+# ---------------------------------------------------------------------------------------------
+# ShearFrame
+# ---------------------------------------------------------------------------------------------
+class DirectShearFrame(DirectUnit):
+    """ShearFrame.fmu semantics on :class:`fmus.structure.shear_frame_models.ShearFrame`.
+
+    Outputs ``[x_1..x_N, x'_1..x'_N, xa''_1..xa''_N, d_1..d_N]`` come from one
+    ``ShearFrame.outputs(damper_force)`` call, recomputed on the first read after an input was
+    set or a step was made (the FMU getter's rule); a non-finite force keeps the previous values.
+    """
+
+    model = "ShearFrame"
+
+    def __init__(self, name: str, n_stories: int = 3, clock: Optional[list] = None):
+        from fmus.structure import shear_frame_fmu as wiring
+        from fmus.structure import shear_frame_models as sfm
+
+        self._sfm = sfm
+        self.n_stories = n = int(n_stories)
+        super().__init__(name, wiring.variable_table(n), clock)
+        self._inputs = ["ground_acceleration", "damper_force"]
+        self._in = [self.variables[k].start for k in self._inputs]
+        self._out_names = ([f"displacement[{i}]" for i in range(1, n + 1)]
+                           + [f"velocity[{i}]" for i in range(1, n + 1)]
+                           + [f"absolute_acceleration[{i}]" for i in range(1, n + 1)]
+                           + [f"drift[{i}]" for i in range(1, n + 1)])
+        self._out_index = {nm: j for j, nm in enumerate(self._out_names)}
+        self._out = [0.0] * (4 * n)
+        self._dirty = True
+        self.frame = None
+
+    def _build(self) -> None:
+        n, p = self.n_stories, self._param_values
+        params = self._sfm.ShearFrameParams([p[f"mass[{i}]"] for i in range(1, n + 1)],
+                                            [p[f"stiffness[{i}]"] for i in range(1, n + 1)],
+                                            [p[f"damping[{i}]"] for i in range(1, n + 1)])
+        self.frame = self._sfm.ShearFrame(params)
+        self._dirty = True
+
+    def _refresh(self) -> None:
+        force = self._in[1]
+        if self.frame is not None and _isfinite(force):
+            self._out = self.frame.outputs(force)
+        self._dirty = False
+
+    def reader(self, names: Sequence[str]) -> Callable[[], list]:
+        if all(n in self._out_index for n in names):
+            pick = _picker([self._out_index[n] for n in names])
+
+            def read():
+                if self._dirty:
+                    self._refresh()
+                return pick(self._out)
+
+            return read
+        return self._generic_reader(names)
+
+    def _value_getter(self, name):
+        self._check_names([name], ("input", "output", "parameter"), "read")
+        if name in self._out_index:
+            j = self._out_index[name]
+
+            def get():
+                if self._dirty:
+                    self._refresh()
+                return self._out[j]
+
+            return get
+        if name in self._inputs:
+            i = self._inputs.index(name)
+            return lambda: self._in[i]
+        return lambda: self._param_values[name]
+
+    def writer(self, names: Sequence[str]) -> Callable[[Sequence[float]], None]:
+        self._check_names(names, ("input",), "set")
+        idx = [self._inputs.index(n) for n in names]
+        inp = self._in
+
+        def write(values):
+            for i, v in zip(idx, values):
+                inp[i] = v
+            self._dirty = True
+
+        return write
+
+    def stepper(self) -> Callable[[float, float], None]:
+        inp = self._in
+        names = self._inputs
+        units = ("m/s2", "N")
+
+        def step(t, h):
+            xg, f = inp
+            if not (-math.inf < xg < math.inf and -math.inf < f < math.inf):
+                j = 0 if not _isfinite(xg) else 1
+                raise self._error("fmi2DoStep", t, f"input {names[j]} = {inp[j]!r} {units[j]}: must be finite "
+                                  "(step rejected, state unchanged)")
+            try:
+                self.frame.step(xg, f, h)
+            except Exception as exc:
+                raise self._error("fmi2DoStep", t, f"step at t = {t!r} s failed: {exc}") from exc
+            self._dirty = True
+
+        return step
+
+
+# ---------------------------------------------------------------------------------------------
+# MRDamper
+# ---------------------------------------------------------------------------------------------
+class DirectMRDamper(DirectUnit):
+    """MRDamper.fmu semantics on ``mr_damper_models.LuGreDamper`` / ``SpencerBoucWenDamper``.
+
+    ``force`` is ``damper.force_N(x, x', v)`` at the current state with the inputs currently
+    set, re-evaluated on the first read after an input was set or a step was made; non-finite
+    inputs (or a physics error) keep the previous value, as the FMU getter does.
+    """
+
+    model = "MRDamper"
+
+    def __init__(self, name: str, n_stories: int = 3, clock: Optional[list] = None):
+        from fmus.damper import mr_damper_fmu as wiring
+        from fmus.damper import mr_damper_models as dm
+
+        self._wiring = wiring
+        self._dm = dm
+        super().__init__(name, wiring.variable_table(), clock)
+        self._inputs = list(wiring.INPUTS)  # displacement, velocity, voltage
+        self._in = [self.variables[k].start for k in self._inputs]
+        self.damper = dm.make_damper("spencer1997")
+        self._force = 0.0
+        self._dirty = True
+        d = self
+        self._getters = {
+            "force": self._force_value,
+            "z": lambda: d.damper.z_m,
+            "y": lambda: d.damper.y_m,
+            "filtered_voltage": lambda: d.damper.filtered_voltage_V,
+            "voltage_clip_count": lambda: d.damper.clip_count,
+        }
+
+    def _build(self) -> None:
+        w, dm, p = self._wiring, self._dm, self._param_values
+        model = p["model"]
+        if model == w.MODEL_LUGRE:
+            params = dm.params_from_dict("lugre", {f: p[n] for n, f, _, _ in w.LUGRE_PARAMETERS})
+        elif model == w.MODEL_BOUC_WEN:
+            params = dm.params_from_dict("bouc_wen", {f: p[n] for n, f, _, _ in w.BOUC_WEN_PARAMETERS})
+        else:
+            raise ValueError(f"model = {model!r}: must be {w.MODEL_LUGRE} (LuGre) or {w.MODEL_BOUC_WEN} (Bouc-Wen)")
+        self.damper = dm.make_damper(params, p["v_max"])
+        self._dirty = True
+
+    def _eval_force(self) -> None:
+        x, xd, v = self._in
+        if _isfinite(x) and _isfinite(xd) and _isfinite(v):
+            try:
+                self._force = self.damper.force_N(x, xd, v)
+            except Exception as exc:  # the FMU logs it and keeps the previous value
+                self.messages.append(f"force evaluation failed: {exc}")
+        self._dirty = False
+
+    def _force_value(self) -> float:
+        if self._dirty:
+            self._eval_force()
+        return self._force
+
+    def reader(self, names: Sequence[str]) -> Callable[[], list]:
+        if list(names) == ["force"]:
+            out = [0.0]
+
+            def read():
+                if self._dirty:
+                    self._eval_force()
+                out[0] = self._force
+                return out
+
+            return read
+        return self._generic_reader(names)
+
+    def _value_getter(self, name):
+        self._check_names([name], ("input", "output", "parameter"), "read")
+        if name in self._getters:
+            return self._getters[name]
+        if name in self._inputs:
+            i = self._inputs.index(name)
+            return lambda: self._in[i]
+        return lambda: self._param_values[name]
+
+    def writer(self, names: Sequence[str]) -> Callable[[Sequence[float]], None]:
+        self._check_names(names, ("input",), "set")
+        idx = [self._inputs.index(n) for n in names]
+        inp = self._in
+        if len(idx) == 1:
+            i0 = idx[0]
+
+            def write(values):
+                inp[i0] = values[0]
+                self._dirty = True
+
+            return write
+
+        def write(values):
+            for i, v in zip(idx, values):
+                inp[i] = v
+            self._dirty = True
+
+        return write
+
+    def stepper(self) -> Callable[[float, float], None]:
+        inp = self._in
+        names = self._inputs
+        units = ("m", "m/s", "V")
+
+        def step(t, h):
+            x, xd, v = inp
+            if not (-math.inf < x < math.inf and -math.inf < xd < math.inf and -math.inf < v < math.inf):
+                j = next(i for i in range(3) if not _isfinite(inp[i]))
+                raise self._error("fmi2DoStep", t, f"input {names[j]} = {inp[j]!r} {units[j]}: must be finite "
+                                  "(step rejected, state unchanged)")
+            damper = self.damper
+            try:
+                damper.step(x, xd, v, h)
+            except Exception as exc:
+                raise self._error("fmi2DoStep", t, f"step at t = {t!r} s failed: {exc}") from exc
+            if not (-math.inf < damper.z_m < math.inf and -math.inf < damper.y_m < math.inf):
+                raise self._error("fmi2DoStep", t, f"step at t = {t!r} s: inputs displacement = {x!r} m, "
+                                  f"velocity = {xd!r} m/s drive the damper state out of the finite range")
+            self._dirty = True
+
+        return step
+
+
+# ---------------------------------------------------------------------------------------------
+# MRController
+# ---------------------------------------------------------------------------------------------
+class DirectMRController(DirectUnit):
+    """MRController.fmu semantics on ``mr_controller_laws.MRControllerLaw``.
+
+    The step samples the inputs of ``t_k`` and computes the voltage (and diagnostics) held over
+    ``[t_k, t_k+1)``; outputs are the start values until the first step. No output has direct
+    feedthrough: setting an input changes no output.
+    """
+
+    model = "MRController"
+
+    def __init__(self, name: str, n_stories: int = 3, clock: Optional[list] = None):
+        from fmus.controller import mr_controller_fmu as wiring
+        from fmus.controller import mr_controller_laws as law
+
+        self._wiring = wiring
+        self._law_mod = law
+        self.n_stories = n = int(n_stories)
+        super().__init__(name, wiring.variable_table(n), clock)
+        self._inputs = list(wiring.input_names(n))
+        self._in = [self.variables[k].start for k in self._inputs]
+        self._diag_names = (["voltage", "command_force", "estimated_force", "identification_error",
+                             "observer_state"] + [f"damper_estimate.{d}" for d in wiring.DAMPER_NAMES]
+                            + [f"structure_estimate[{i}]" for i in range(1, 6)]
+                            + ["reference_error", "sensor_saturation_count"])
+        self._diag_index = {nm: j for j, nm in enumerate(self._diag_names)}
+        self._diag = [self.variables[nm].start for nm in self._diag_names]
+        self._diag_stale = False
+        self._voltage = self._diag[0]
+        self.law = None
+        self._checked_h = None
+
+    def _config(self):
+        import dataclasses
+
+        w, p, n = self._wiring, self._param_values, self.n_stories
+        kwargs = {"strategy": p["strategy"]}
+        for name, field, _, _ in w.SCALARS:
+            kwargs[field] = p[name]
+        for names, field, _, _ in w.VECTORS:
+            kwargs[field] = tuple(p[nm] for nm in names)
+        floors = range(1, n + 1)
+        kwargs["nominal_masses_kg"] = tuple(p[f"nominal.mass[{i}]"] for i in floors)
+        kwargs["nominal_stiffnesses_N_per_m"] = tuple(p[f"nominal.stiffness[{i}]"] for i in floors)
+        kwargs["nominal_damping_N_s_per_m"] = tuple(p[f"nominal.damping[{i}]"] for i in floors)
+        return dataclasses.replace(w.default_config(n), **kwargs)
+
+    def _build(self) -> None:
+        self.law = self._law_mod.MRControllerLaw(self._config(), self.n_stories)
+
+    def _refresh_diag(self) -> None:
+        c = self.law
+        self._diag = ([c.voltage_V, c.command_force_N, c.estimated_force_N, c.identification_error_N, c.z_hat_m]
+                      + list(c.damper_estimates) + list(c.theta_S_hat) + [c.xi_m_per_s, c.saturation_count])
+        self._diag_stale = False
+
+    def reader(self, names: Sequence[str]) -> Callable[[], list]:
+        if list(names) == ["voltage"]:
+            out = [0.0]
+
+            def read():
+                out[0] = self._voltage
+                return out
+
+            return read
+        if all(n in self._diag_index for n in names):
+            pick = _picker([self._diag_index[n] for n in names])
+
+            def read():
+                if self._diag_stale:
+                    self._refresh_diag()
+                return pick(self._diag)
+
+            return read
+        return self._generic_reader(names)
+
+    def _value_getter(self, name):
+        self._check_names([name], ("input", "output", "parameter"), "read")
+        if name in self._diag_index:
+            j = self._diag_index[name]
+
+            def get():
+                if self._diag_stale:
+                    self._refresh_diag()
+                return self._diag[j]
+
+            return get
+        if name in self._inputs:
+            i = self._inputs.index(name)
+            return lambda: self._in[i]
+        return lambda: self._param_values[name]
+
+    def writer(self, names: Sequence[str]) -> Callable[[Sequence[float]], None]:
+        self._check_names(names, ("input",), "set")
+        idx = [self._inputs.index(n) for n in names]
+        inp = self._in
+        if len(idx) == 1:
+            i0 = idx[0]
+
+            def write(values):
+                inp[i0] = values[0]
+
+            return write
+
+        def write(values):
+            for i, v in zip(idx, values):
+                inp[i] = v
+
+        return write
+
+    def stepper(self) -> Callable[[float, float], None]:
+        inp = self._in
+        names = self._inputs
+        law = self._law_mod
+
+        def step(t, h):
+            for j, x in enumerate(inp):
+                if not -math.inf < x < math.inf:
+                    raise self._error("fmi2DoStep", t, f"input {names[j]} = {x!r}: must be finite "
+                                      "(step rejected, state unchanged)")
+            if h != self._checked_h:
+                try:
+                    law.validate_step_size(self.law.config, h)
+                except ValueError as exc:
+                    raise self._error("fmi2DoStep", t, f"step rejected: {exc}") from exc
+                self._checked_h = h
+            try:
+                v = self.law.step(inp[0], inp[1], inp[2], inp[3], inp[4], inp[5], inp[6:], h)
+            except Exception as exc:
+                raise self._error("fmi2DoStep", t, f"step at t = {t!r} s failed: {exc}") from exc
+            if not -math.inf < v < math.inf:
+                raise self._error("fmi2DoStep", t, f"step at t = {t!r} s: the control law produced a "
+                                  "non-finite value")
+            self._voltage = v
+            self._diag_stale = True
+
+        return step
+
+
+#: Model name (the FMU's modelName) -> direct adapter class.
+DIRECT_MODELS = {
+    "ShearFrame": DirectShearFrame,
+    "MRDamper": DirectMRDamper,
+    "MRController": DirectMRController,
+}
+
+
+def make_direct_unit(model: str, name: str, n_stories: int = 3, clock: Optional[list] = None) -> DirectUnit:
+    """Direct adapter of ``model`` (a key of :data:`DIRECT_MODELS`) named ``name``."""
+    if model not in DIRECT_MODELS:
+        raise ValueError(f"model = {model!r}: the direct backend knows {sorted(DIRECT_MODELS)}")
+    return DIRECT_MODELS[model](name, n_stories, clock)

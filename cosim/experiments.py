@@ -1,0 +1,308 @@
+"""The paper's experiments, each one function: run a scenario, compare the strategies, and the
+damper hysteresis test. The command line (``cosim.cli``) only parses arguments and prints.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import tempfile
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from . import build as fmu_build
+from . import figures, metrics
+from . import scenario as sc
+from .fmi_host import FmuInstance
+from .master import CoSimulation
+
+ProgressFactory = Callable[[str, int], Callable[[int, int], None]]
+
+# The cases of `mr-cosim compare`: (key, label, scenario changes). Passive-on at 1.0 V is the
+# paper's fixed-voltage comparison (Fig 5); at v_max it is Dyke et al.'s (1996) passive-on.
+COMPARE_CASES = (
+    ("uncontrolled", "uncontrolled", {"damper": {"enabled": False}}),
+    ("passive-off", "passive-off (0 V)", {"controller": {"strategy": "passive", "passive_voltage_V": 0.0}}),
+    ("passive-1V", "passive-on 1.0 V", {"controller": {"strategy": "passive", "passive_voltage_V": 1.0}}),
+    ("passive-vmax", "passive-on v_max", {"controller": {"strategy": "passive", "passive_voltage_V": None}}),
+    ("clipped-optimal", "clipped-optimal", {"controller": {"strategy": "clipped-optimal"}}),
+    ("adaptive", "adaptive", {"controller": {"strategy": "adaptive"}}),
+    ("adaptive-frozen", "adaptive, gains 0", {"controller": {"strategy": "adaptive", "frozen": True}}),
+)
+
+FROZEN_GAINS = {**{f"identification.Gamma[{i}]": 0.0 for i in range(1, 6)},
+                **{f"adaptation.P[{i}]": 0.0 for i in range(1, 6)}}
+
+# The random excitation of `compare` (the paper's Fig 5a: stationary band-limited white noise).
+RANDOM_MOTION = {"source": "band-limited", "duration_s": 10.0, "dt_s": 1e-3, "f_low_hz": 0.5,
+                 "f_high_hz": 30.0, "rms_m_per_s2": 0.5, "seed": 1}
+
+
+@contextmanager
+def fmu_folder(n_stories: int, fmu_dir: Optional[Path] = None):
+    """The FMUs to run: ``fmu_dir`` if given, else freshly built into a temporary folder."""
+    if fmu_dir is not None:
+        paths = {p.stem: p for p in Path(fmu_dir).glob("*.fmu")}
+        missing = [m for m in fmu_build.FMU_SOURCES if m not in paths]
+        if missing:
+            raise ValueError(f"--fmus {fmu_dir}: missing {', '.join(m + '.fmu' for m in missing)}")
+        yield paths
+        return
+    with tempfile.TemporaryDirectory(prefix="mrcosim_fmus_") as tmp:
+        yield {p.stem: p for p in fmu_build.build_all(tmp, n_stories=n_stories)}
+
+
+def instances(s: sc.Scenario) -> dict:
+    if not s.damper.enabled:
+        return {"structure": "ShearFrame"}
+    return {"structure": "ShearFrame", "damper": "MRDamper", "controller": "MRController"}
+
+
+def structure_params(s: sc.Scenario):
+    from fmus.structure import shear_frame_models as sfm
+
+    st = s.structure
+    d = sfm.default_params(st.stories)
+    return sfm.ShearFrameParams(st.masses_kg or d.masses_kg, st.stiffnesses_N_per_m or d.stiffnesses_N_per_m,
+                                st.damping_N_s_per_m or d.damping_N_s_per_m)
+
+
+def duration_of(s: sc.Scenario, motion) -> float:
+    return s.simulation.duration_s if s.simulation.duration_s > 0 else motion.duration_s
+
+
+def run_scenario(s: sc.Scenario, fmu_paths: dict, progress: Optional[Callable] = None):
+    """Run one scenario; return (CoSimResult, metrics.Response)."""
+    motion = sc.ground_motion(s)
+    params = sc.fmu_parameters(s)
+    if s.damper.enabled:
+        from fmpy import read_model_description
+
+        known = {}
+        for inst, model in (("damper", "MRDamper"), ("controller", "MRController")):
+            md = read_model_description(str(fmu_paths[model]))
+            known[inst] = {v.name for v in md.modelVariables if v.causality == "parameter"}
+        sc.check_parameter_names(s, known)
+    sim = CoSimulation(instances(s), ground=motion, parameters=params, backend=s.simulation.backend,
+                       fmu_paths=fmu_paths, n_stories=s.structure.stories, step_size_s=s.simulation.step_s,
+                       order=s.simulation.order)
+    record = list(s.simulation.outputs) or None
+    result = sim.run(duration_of(s, motion), record=record, decimation=s.simulation.decimation, progress=progress)
+    return result, response_of(result, s)
+
+
+def response_of(result, s: sc.Scenario) -> metrics.Response:
+    n = s.structure.stories
+
+    def floors(name):
+        return np.column_stack([result[f"structure.{name}[{i}]"] for i in range(1, n + 1)])
+
+    damper = s.damper.enabled and "damper.force" in result
+    return metrics.Response(
+        time_s=np.asarray(result.time), abs_accel_m_per_s2=floors("absolute_acceleration"), drift_m=floors("drift"),
+        displacement_m=floors("displacement"), velocity_m_per_s=floors("velocity"),
+        damper_force_N=result["damper.force"] if damper else None,
+        damper_velocity_m_per_s=result["structure.velocity[1]"] if damper else None,
+        damper_stroke_m=result["structure.displacement[1]"] if damper else None,
+        masses_kg=tuple(structure_params(s).masses_kg))
+
+
+def case_scenario(base: sc.Scenario, changes: dict) -> sc.Scenario:
+    changes = {k: dict(v) for k, v in changes.items()}
+    ctl = changes.get("controller", {})
+    if ctl.get("passive_voltage_V", 0.0) is None:
+        ctl["passive_voltage_V"] = base.damper.v_max_V
+    if ctl.pop("frozen", False):
+        ctl["parameters"] = {**base.controller.parameters, **FROZEN_GAINS}
+    elif "controller" in changes:
+        ctl.setdefault("parameters", dict(base.controller.parameters))
+    s = base.replace(**changes)
+    return sc.validate(s, f"case of {base.name}")
+
+
+@dataclass
+class CaseResult:
+    key: str
+    label: str
+    motion: str
+    summary: dict
+    criteria: dict
+    result: object = None
+    response: object = None
+
+
+def _table_rows(cases: list, n: int) -> tuple[list, list]:
+    header = (["motion", "strategy"] + [f"peak a{i} [m/s2]" for i in range(1, n + 1)]
+              + [f"rms a{i} [m/s2]" for i in range(1, n + 1)]
+              + ["peak drift [mm]", "peak force [N]"] + list(metrics.CRITERIA))
+    rows = []
+    for c in cases:
+        s = c.summary
+        force = s.get("peak_damper_force_N")
+        row = ([c.motion, c.label] + [f"{v:.3f}" for v in s["peak_abs_accel_m_per_s2"]]
+               + [f"{v:.3f}" for v in s["rms_abs_accel_m_per_s2"]]
+               + [f"{1e3 * max(s['peak_drift_m']):.3f}", "-" if force is None else f"{force:.0f}"]
+               + [("-" if c.criteria.get(j) is None else f"{c.criteria[j]:.3f}") for j in metrics.CRITERIA])
+        rows.append(row)
+    return header, rows
+
+
+def format_table(header, rows) -> str:
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
+    line = "  ".join(h.ljust(w) for h, w in zip(header, widths))
+    out = [line, "  ".join("-" * w for w in widths)]
+    out += ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
+    return "\n".join(out)
+
+
+def markdown_table(header, rows) -> str:
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def compare(base: sc.Scenario, out_dir: Path, fmu_paths: dict, progress: Optional[ProgressFactory] = None,
+            cases=COMPARE_CASES, motions=("El Centro", "random")) -> dict:
+    """Every strategy on El Centro and on band-limited random ground acceleration.
+
+    Writes into ``out_dir``: ``summary.csv``, ``summary.md``, ``compare.json``, one CSV of time
+    histories per run under ``runs/``, and the PNG figures. Returns
+    ``{"cases": [CaseResult], "files": [...], "table": str}``.
+    """
+    out_dir = Path(out_dir)
+    (out_dir / "runs").mkdir(parents=True, exist_ok=True)
+    bases = {"El Centro": base, "random": base.replace(ground_motion=RANDOM_MOTION)}
+    results = []
+    for motion in motions:
+        b = bases[motion]
+        uncontrolled = None
+        for key, label, changes in cases:
+            s = case_scenario(b, changes)
+            steps = int(round(duration_of(s, sc.ground_motion(s)) / s.simulation.step_s))
+            cb = progress(f"{motion}: {label}", steps) if progress else None
+            result, resp = run_scenario(s, fmu_paths, cb)
+            if key == "uncontrolled":
+                uncontrolled = resp
+            crit = metrics.benchmark_criteria(resp, uncontrolled) if uncontrolled is not None else {}
+            slug = f"{'elcentro' if motion == 'El Centro' else 'random'}_{key}"
+            result.write_csv(out_dir / "runs" / f"{slug}.csv")
+            results.append(CaseResult(key, label, motion, metrics.summary(resp), crit, result, resp))
+    n = base.structure.stories
+    header, rows = _table_rows(results, n)
+    files = []
+    with open(out_dir / "summary.csv", "w", newline="", encoding="utf-8") as fh:
+        csv.writer(fh).writerows([header] + rows)
+    files.append(out_dir / "summary.csv")
+    (out_dir / "summary.md").write_text(markdown_table(header, rows) + "\n", encoding="utf-8")
+    files.append(out_dir / "summary.md")
+    from .master import package_versions
+
+    payload = {"scenario": base.to_dict(), "random_motion": RANDOM_MOTION, "versions": package_versions(),
+               "cases": [{"motion": c.motion, "case": c.key, "label": c.label, "summary": c.summary,
+                          "criteria": c.criteria} for c in results]}
+    (out_dir / "compare.json").write_text(json.dumps(payload, indent=2, default=_jsonable), encoding="utf-8")
+    files.append(out_dir / "compare.json")
+    files += _compare_figures(results, out_dir, n)
+    return {"cases": results, "files": files, "table": format_table(header, rows)}
+
+
+def _jsonable(obj):
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, tuple):
+        return list(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def _compare_figures(results, out_dir: Path, n: int) -> list:
+    files = []
+    for motion in dict.fromkeys(c.motion for c in results):
+        slug = "elcentro" if motion == "El Centro" else "random"
+        here = [c for c in results if c.motion == motion]
+        files.append(figures.fig5_bars({c.label: c.summary for c in here}, out_dir / f"fig5_{slug}.png",
+                                       f"Floor accelerations, {motion} (paper Fig 5)"))
+        shown = [c for c in here if c.key in ("uncontrolled", "passive-1V", "clipped-optimal", "adaptive")]
+        files.append(figures.time_histories(
+            {c.label: c.response.time_s for c in shown}, {c.label: c.response.abs_accel_m_per_s2 for c in shown},
+            out_dir / f"accelerations_{slug}.png", f"Absolute floor accelerations, {motion}", "absolute acceleration [m/s2]"))
+        loops = [(c.label, c.response.damper_velocity_m_per_s, c.response.damper_force_N)
+                 for c in here if c.response.damper_force_N is not None]
+        files.append(figures.force_velocity_loops(loops, out_dir / f"force_velocity_{slug}.png",
+                                                  f"Damper force-velocity, {motion}"))
+        adaptive = next((c for c in here if c.key == "adaptive"), None)
+        if adaptive is not None:
+            files.append(parameter_figure(adaptive.result, out_dir / f"parameter_convergence_{slug}.png",
+                                          f"Adaptive controller estimates, {motion} (paper Fig 4)"))
+    return files
+
+
+def parameter_figure(result, path: Path, title: str) -> Path:
+    from fmus.controller.mr_controller_fmu import DAMPER_NAMES
+
+    est = {f"damper.{n}": result[f"controller.damper_estimate.{n}"] for n in DAMPER_NAMES}
+    est.update({f"structure.theta_S[{i}]": result[f"controller.structure_estimate[{i}]"] for i in range(1, 6)})
+    return figures.parameter_convergence(np.asarray(result.time), est, None, path, title=title)
+
+
+# -- hysteresis (paper Fig 3) ----------------------------------------------------------------------
+HYSTERESIS_VOLTAGES_V = (0.0, 1.125, 2.25)
+
+
+def hysteresis(out_dir: Path, fmu_paths: dict, amplitude_m: float = 0.015, frequency_hz: float = 2.5,
+               voltages=HYSTERESIS_VOLTAGES_V, duration_s: float = 4.0, step_s: float = 1e-3,
+               preset: str = "spencer1997", progress: Optional[ProgressFactory] = None) -> dict:
+    """The paper's Fig 3: the plant damper (MRDamper.fmu, preset ``preset``) driven by sinusoids
+    at constant voltages, with the controller FMU's identification running on the applied
+    voltage (passive strategy at that voltage); its ``estimated_force`` is the force predicted
+    by the adaptively identified LuGre model. Plots the last period of each.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    damper_params = sc.fmu_parameters(sc.Scenario().replace(damper={"preset": preset}))["damper"]
+    w = 2 * math.pi * frequency_hz
+    n = int(round(duration_s / step_s))
+    per = int(round(1.0 / (frequency_hz * step_s)))
+    measured, predicted, rows = [], [], []
+    for volt in voltages:
+        cb = progress(f"hysteresis {volt:g} V", n) if progress else None
+        v_hist, f_hist, fhat_hist = np.empty(n), np.empty(n), np.empty(n)
+        with FmuInstance(fmu_paths["MRDamper"], "damper") as damper, \
+                FmuInstance(fmu_paths["MRController"], "controller") as ctl:
+            damper.setup(parameters=damper_params)
+            ctl.setup(parameters={"strategy": 1, "passive_voltage": volt})
+            for k in range(n):
+                t = k * step_s
+                x, xd = amplitude_m * math.sin(w * t), amplitude_m * w * math.cos(w * t)
+                damper.set({"displacement": x, "velocity": xd})
+                f = damper.get(["force"])[0]
+                ctl.set({"displacement[1]": x, "velocity[1]": xd, "damper_force": f})
+                ctl.do_step(t, step_s)
+                volt_k, fhat = ctl.get(["voltage", "estimated_force"])
+                damper.set({"voltage": volt_k})
+                f = damper.get(["force"])[0]
+                damper.do_step(t, step_s)
+                v_hist[k], f_hist[k], fhat_hist[k] = xd, f, fhat
+                if cb and (k % 1000 == 0 or k == n - 1):
+                    cb(k + 1, n)
+        last = slice(n - per, n)
+        err = f_hist[last] - fhat_hist[last]
+        nrmse = float(np.sqrt(np.mean(err ** 2)) / np.sqrt(np.mean(f_hist[last] ** 2)))
+        rows.append({"voltage_V": volt, "nrmse_last_period": nrmse,
+                     "peak_force_N": float(np.max(np.abs(f_hist[last])))})
+        measured.append((f"{volt:g} V", v_hist[last], f_hist[last]))
+        predicted.append((f"{volt:g} V", v_hist[last], fhat_hist[last]))
+    fig = figures.force_velocity_loops(measured, out_dir / "hysteresis.png",
+                                       f"{amplitude_m * 100:g} cm / {frequency_hz:g} Hz sinusoids (paper Fig 3)",
+                                       predicted=predicted)
+    (out_dir / "hysteresis.json").write_text(json.dumps({"amplitude_m": amplitude_m, "frequency_hz": frequency_hz,
+                                                         "preset": preset, "results": rows}, indent=2),
+                                             encoding="utf-8")
+    return {"rows": rows, "files": [fig, out_dir / "hysteresis.json"]}

@@ -1,0 +1,88 @@
+"""The mr-cosim commands end to end, on short runs with the session's FMUs."""
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cosim import cli, metrics
+from cosim import scenario as sc
+
+
+def test_build_and_validate(tmp_path, capsys):
+    assert cli.main(["build", "--out", str(tmp_path)]) == 0
+    assert sorted(p.name for p in tmp_path.glob("*.fmu")) == ["MRController.fmu", "MRDamper.fmu", "ShearFrame.fmu"]
+    assert cli.main(["validate", str(tmp_path)]) == 0
+    assert "0 problems" in capsys.readouterr().out
+
+
+def test_validate_missing_folder_fails(tmp_path, capsys):
+    assert cli.main(["validate", str(tmp_path / "none")]) == 2
+    assert "no such folder" in capsys.readouterr().err
+
+
+def test_run_scenario_writes_csv_and_json(tmp_path, fmu_dir, capsys):
+    scen = tmp_path / "short.toml"
+    scen.write_text("[simulation]\nduration_s = 0.5\n[controller]\nstrategy = 'passive'\n")
+    assert cli.main(["run", str(scen), "--out", str(tmp_path / "out"), "--fmus", str(fmu_dir)]) == 0
+    rows = list(csv.reader(open(tmp_path / "out" / "short.csv")))
+    assert rows[0][0] == "time" and "structure.absolute_acceleration[3]" in rows[0]
+    assert len(rows) == 1 + 501 and float(rows[-1][0]) == pytest.approx(0.5, abs=1e-12)
+    info = json.loads((tmp_path / "out" / "short.json").read_text())
+    assert info["scenario"]["controller"]["strategy"] == "passive"
+
+
+def test_bad_scenario_is_one_line_error(tmp_path, capsys):
+    scen = tmp_path / "bad.toml"
+    scen.write_text("[controller]\nstrategy = 'lqr'\n")
+    assert cli.main(["run", str(scen), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "strategy" in err and "lqr" in err
+    assert not (tmp_path / "out").exists()  # nothing written for a scenario that cannot run
+
+
+def test_compare_table_matches_the_recorded_runs(tmp_path, fmu_dir, monkeypatch, capsys):
+    """The summary table is recomputed here from the time histories compare wrote (CSV), an
+    independent path through the numbers: peak and RMS accelerations and J2."""
+    from cosim import experiments
+
+    monkeypatch.setattr(experiments, "RANDOM_MOTION", {**experiments.RANDOM_MOTION, "duration_s": 0.6})
+    scen = tmp_path / "base.toml"
+    scen.write_text("[simulation]\nduration_s = 0.6\n")
+    out = tmp_path / "cmp"
+    assert cli.main(["compare", str(scen), "--out", str(out), "--fmus", str(fmu_dir)]) == 0
+    printed = capsys.readouterr().out
+    assert "adaptive, gains 0" in printed and "J14" in printed
+    table = list(csv.DictReader(open(out / "summary.csv")))
+    assert len(table) == 2 * len(experiments.COMPARE_CASES)
+    peaks = {}
+    for row in table:
+        slug = ("elcentro" if row["motion"] == "El Centro" else "random") + "_" + next(
+            k for k, label, _ in experiments.COMPARE_CASES if label == row["strategy"])
+        data = np.genfromtxt(out / "runs" / f"{slug}.csv", delimiter=",", names=True, deletechars="")
+        t = data["time"]
+        for i in (1, 2, 3):
+            a = data[f"structure.absolute_acceleration[{i}]"]
+            assert float(row[f"peak a{i} [m/s2]"]) == pytest.approx(np.max(np.abs(a)), abs=6e-4)  # 3 decimals
+            rms = math.sqrt(np.trapezoid(a * a, t) / (t[-1] - t[0]))
+            assert float(row[f"rms a{i} [m/s2]"]) == pytest.approx(rms, abs=6e-4)
+        peaks[slug] = max(np.max(np.abs(data[f"structure.absolute_acceleration[{i}]"])) for i in (1, 2, 3))
+    j2 = next(r for r in table if r["motion"] == "El Centro" and r["strategy"] == "adaptive")["J2"]
+    assert float(j2) == pytest.approx(peaks["elcentro_adaptive"] / peaks["elcentro_uncontrolled"], abs=6e-4)
+    for name in ("fig5_elcentro.png", "fig5_random.png", "accelerations_elcentro.png",
+                 "parameter_convergence_elcentro.png", "force_velocity_random.png", "summary.md", "compare.json"):
+        assert (out / name).stat().st_size > 0
+
+
+def test_hysteresis(tmp_path, fmu_dir, capsys, monkeypatch):
+    from cosim import experiments
+
+    out = tmp_path / "hys"
+    report = experiments.hysteresis(out, {p.stem: p for p in fmu_dir.glob("*.fmu")}, duration_s=1.2)
+    assert [r["voltage_V"] for r in report["rows"]] == list(experiments.HYSTERESIS_VOLTAGES_V)
+    # more voltage, more force: the MR effect the loops show
+    forces = [r["peak_force_N"] for r in report["rows"]]
+    assert forces == sorted(forces) and forces[-1] > 2 * forces[0]
+    assert (out / "hysteresis.png").stat().st_size > 0
