@@ -275,6 +275,22 @@ def _start_value(v):
         return None
 
 
+_FMI2_WARNING = 1
+
+
+def _raw_function(fmu, name: str):
+    """The ctypes function behind fmpy's wrapper (argument types set by fmpy): the hot loop
+    calls it directly and checks the status itself, saving fmpy's per-call bookkeeping."""
+    functions = getattr(fmu, "_functions", {})
+    return functions[name] if name in functions else getattr(fmu, name)
+
+
+def _status_error(function: str, status: int) -> Exception:
+    from fmpy.fmi1 import FMICallException
+
+    return FMICallException(function=function, status=status)
+
+
 class FmuUnit:
     """An FMU instance behind the master's unit interface (see :mod:`cosim.direct`).
 
@@ -366,16 +382,15 @@ class FmuUnit:
         vr = (fmi2ValueReference * n)(*[self.inst.variables[x].valueReference for x in names])
         fmu = self.inst.fmu
         if typ == "Real":
-            out, get, fname = (fmi2Real * n)(), fmu.fmi2GetReal, "fmi2GetReal"
+            out, fname = (fmi2Real * n)(), "fmi2GetReal"
         else:
-            out, get, fname = (fmi2Integer * n)(), fmu.fmi2GetInteger, "fmi2GetInteger"
-        comp = fmu.component
+            out, fname = (fmi2Integer * n)(), "fmi2GetInteger"
+        get, comp = _raw_function(fmu, fname), fmu.component
 
         def read():
-            try:
-                get(comp, vr, n, out)
-            except Exception as exc:
-                raise self._error(fname, exc) from exc
+            status = get(comp, vr, n, out)
+            if status > _FMI2_WARNING:
+                raise self._error(fname, _status_error(fname, status))
             return out[:]
 
         return read
@@ -411,28 +426,26 @@ class FmuUnit:
         vr = (fmi2ValueReference * n)(*[self.inst.variables[x].valueReference for x in names])
         buf = (fmi2Real * n)()
         fmu = self.inst.fmu
-        set_, comp = fmu.fmi2SetReal, fmu.component
+        set_, comp = _raw_function(fmu, "fmi2SetReal"), fmu.component
 
         def write(values):
             buf[:] = values
-            try:
-                set_(comp, vr, n, buf)
-            except Exception as exc:
-                raise self._error("fmi2SetReal", exc) from exc
+            status = set_(comp, vr, n, buf)
+            if status > _FMI2_WARNING:
+                raise self._error("fmi2SetReal", _status_error("fmi2SetReal", status))
 
         return write
 
     def stepper(self) -> Callable[[float, float], None]:
         fmu = self.inst.fmu
-        do, comp, true = fmu.fmi2DoStep, fmu.component, self._true
+        do, comp, true = _raw_function(fmu, "fmi2DoStep"), fmu.component, self._true
         inst = self.inst
 
         def step(t, h):
-            try:
-                do(comp, t, h, true)
-            except Exception as exc:
+            status = do(comp, t, h, true)
+            if status > _FMI2_WARNING:
                 inst.time = t
-                raise self._error("fmi2DoStep", exc, t) from exc
+                raise self._error("fmi2DoStep", _status_error("fmi2DoStep", status), t)
 
         return step
 

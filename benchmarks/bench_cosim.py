@@ -1,0 +1,67 @@
+"""Speed of the three-FMU co-simulation on the default scenario (issue 4's targets).
+
+Usage: python benchmarks/bench_cosim.py [--repeats R] [--order gauss-seidel|jacobi] [--fmus DIR]
+
+Default scenario: El Centro 1940 NS compressed five times (6.24 s), Spencer Bouc-Wen damper,
+adaptive controller, 1 ms steps. Each repeat runs the FMU backend and the direct backend (the
+same physics in-process, no FMI) back to back, so each ratio FMU/direct is measured in one run
+under the same machine load. Printed: the median real-time factor of the FMU path (simulated
+time / wall time; target >= 10) and the median ratio FMU path / direct (target <= 1.5), for
+recording every output (what `mr-cosim compare` does) and recording nothing but time.
+"""
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from cosim import build, experiments  # noqa: E402
+from cosim import scenario as sc  # noqa: E402
+from cosim.master import CoSimulation  # noqa: E402
+
+
+def one_run(s, paths, backend, record):
+    motion = sc.ground_motion(s)
+    sim = CoSimulation(experiments.instances(s), ground=motion, parameters=sc.fmu_parameters(s), backend=backend,
+                       fmu_paths=paths, n_stories=3, step_size_s=s.simulation.step_s, order=s.simulation.order)
+    t0 = time.perf_counter()
+    sim.run(motion.duration_s, record=record)
+    return time.perf_counter() - t0, motion.duration_s
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--order", default="gauss-seidel", choices=["gauss-seidel", "jacobi"])
+    ap.add_argument("--fmus", type=Path, default=None)
+    args = ap.parse_args()
+    s = sc.Scenario(name="default").replace(simulation={"order": args.order})
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = args.fmus or Path(tmp)
+        if args.fmus is None:
+            build.build_all(folder)
+        paths = {p.stem: p for p in folder.glob("*.fmu")}
+        print(f"default scenario, {args.order}, 1 ms, {args.repeats} repeats (medians)")
+        print(f"{'recording':<14}{'FMU [s]':>9}{'direct [s]':>12}{'RTF FMU':>9}{'RTF direct':>12}{'FMU/direct':>12}"
+              f"{'us/step FMU':>13}")
+        for label, record in (("all outputs", None), ("time only", [])):
+            one_run(s, paths, "fmu", record)  # warm-up (imports, first extraction)
+            fmu_t, dir_t, ratios = [], [], []
+            for _ in range(args.repeats):
+                tf, dur = one_run(s, paths, "fmu", record)
+                td, _ = one_run(s, paths, "direct", record)
+                fmu_t.append(tf)
+                dir_t.append(td)
+                ratios.append(tf / td)
+            mf, md = statistics.median(fmu_t), statistics.median(dir_t)
+            print(f"{label:<14}{mf:>9.3f}{md:>12.3f}{dur / mf:>9.1f}{dur / md:>12.1f}{statistics.median(ratios):>12.2f}"
+                  f"{1e6 * mf / round(dur / 1e-3):>13.1f}")
+        print(f"(simulated {dur:.2f} s = {round(dur / 1e-3)} steps per run; targets: RTF >= 10, FMU/direct <= 1.5)")
+
+
+if __name__ == "__main__":
+    main()
