@@ -41,6 +41,7 @@ FMU_SOURCES: dict[str, FmuSource] = {
     "MRDamper": FmuSource("MRDamper", "damper", "mr_damper_fmu.py", False),
     "ShearFrame": FmuSource("ShearFrame", "structure", "shear_frame_fmu.py", True),
     "MRController": FmuSource("MRController", "controller", "mr_controller_fmu.py", True),
+    "GroundTable": FmuSource("GroundTable", "ground", "ground_table_fmu.py", False),
 }
 
 # pythonfmu model options: our FMUs save/restore state and accept any step size.
@@ -79,13 +80,18 @@ def _check_stories(n_stories) -> int:
     return n_stories
 
 
-def build_fmu(model_name: str, out_dir: Path | str = DEFAULT_OUT_DIR, n_stories: int = 3) -> Path:
+def build_fmu(model_name: str, out_dir: Path | str = DEFAULT_OUT_DIR, n_stories: int = 3,
+              extra_resources: Optional[dict] = None) -> Path:
     """Build one FMU into ``out_dir`` and return its path.
 
     Args:
-        model_name: one of :data:`FMU_SOURCES` (``MRDamper``, ``ShearFrame``, ``MRController``).
+        model_name: one of :data:`FMU_SOURCES` (``MRDamper``, ``ShearFrame``, ``MRController``,
+            ``GroundTable``).
         out_dir: destination folder (created if missing).
         n_stories: number of stories, fixed in the FMU (structure and controller only).
+        extra_resources: ``{file name: text}`` written into the FMU's resources. GroundTable
+            gets the benchmark record (El Centro 1940 NS compressed five times) unless one is given
+            here as ``ground_motion.csv``.
     """
     from pythonfmu import FmuBuilder  # imported here: only building needs it
 
@@ -108,6 +114,18 @@ def build_fmu(model_name: str, out_dir: Path | str = DEFAULT_OUT_DIR, n_stories:
                                  encoding="utf-8")
         options = stage / "build_options.json"
         options.write_text(json.dumps({"n_stories": n_stories, "bundle": lib_name}), encoding="utf-8")
+        extras = dict(extra_resources or {})
+        if model_name == "GroundTable" and "ground_motion.csv" not in extras:
+            from .ground_motions import elcentro
+            from .ssp import record_csv_text
+
+            extras["ground_motion.csv"] = record_csv_text(elcentro().scaled(time_scale=0.2))
+        extra_paths = []
+        for name, text in extras.items():
+            if "/" in name or "\\" in name or name in ("build_options.json", src.script):
+                raise ValueError(f"extra_resources: {name!r} must be a plain file name, not a reserved one")
+            (stage / name).write_text(text, encoding="utf-8")
+            extra_paths.append(stage / name)
         doc_dir = stage / "documentation"
         doc_dir.mkdir()
         readme = FMUS_DIR / src.folder / "README.md"
@@ -116,7 +134,7 @@ def build_fmu(model_name: str, out_dir: Path | str = DEFAULT_OUT_DIR, n_stories:
         fmu = FmuBuilder.build_FMU(
             staged_script,
             dest=out_dir / f"{model_name}.fmu",
-            project_files=[lib, options],
+            project_files=[lib, options, *extra_paths],
             documentation_folder=doc_dir,
             **MODEL_OPTIONS,
         )

@@ -87,10 +87,14 @@ def cmd_run(args) -> int:
         motion = experiments.sc.ground_motion(s)
         steps = int(round(experiments.duration_of(s, motion) / s.simulation.step_s))
         result, resp = experiments.run_scenario(s, paths, progress_bars(s.name, steps))
-    summary = metrics.summary(resp)
+    summary = metrics.summary(resp) if resp is not None else None
     csv_path = result.write_csv(out / f"{s.name}.csv")
     json_path = result.write_json(out / f"{s.name}.json", scenario=s.to_dict(), metrics=summary)
     print(f"{s.name}: {len(result)} rows, {result.info.get('wall_time_s', float('nan')):.2f} s wall time")
+    if summary is None:
+        print(f"(the scenario's outputs leave out signals the summary needs: no metrics)")
+        print(f"wrote {csv_path} and {json_path}")
+        return 0
     for i, (pk, rms) in enumerate(zip(summary["peak_abs_accel_m_per_s2"], summary["rms_abs_accel_m_per_s2"]), 1):
         print(f"  floor {i}: peak {pk:.3f} m/s2, rms {rms:.3f} m/s2, peak drift {1e3 * summary['peak_drift_m'][i - 1]:.3f} mm")
     if summary.get("peak_damper_force_N") is not None:
@@ -124,6 +128,20 @@ def cmd_hysteresis(args) -> int:
               f"identified-model force NRMSE over the last period {row['nrmse_last_period']:.3f}")
     for f in report["files"]:
         print(f"wrote {f}")
+    return 0
+
+
+def cmd_ssp(args) -> int:
+    from . import experiments, ssp
+
+    s = _load_scenario(args.scenario)
+    out = Path(args.out)
+    if out.suffix != ".ssp":
+        raise ValueError(f"{out}: the output file must end in .ssp")
+    with experiments.fmu_folder(s.structure.stories, args.fmus) as paths:
+        path = ssp.export_scenario_ssp(out, {m: p for m, p in paths.items()}, s)
+    print(f"wrote {path}: SSP 1.0 (SystemStructure.ssd, the four FMUs incl. the GroundTable record, "
+          f"parameter values); run it in any SSP master, e.g. libcosim")
     return 0
 
 
@@ -161,6 +179,12 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", default="spencer1997", help="plant damper preset (default: %(default)s)")
     p.add_argument("--fmus", type=Path, help="folder with prebuilt FMUs (default: build them)")
     p.set_defaults(func=cmd_hysteresis)
+
+    p = sub.add_parser("ssp", help="write the scenario as an SSP 1.0 package another master (e.g. libcosim) can run")
+    p.add_argument("out", nargs="?", default="results/mr_cosim_benchmark.ssp", help="output .ssp (default: %(default)s)")
+    p.add_argument("--scenario", help="scenario file (default: the default benchmark)")
+    p.add_argument("--fmus", type=Path, help="folder with prebuilt FMUs (default: build them)")
+    p.set_defaults(func=cmd_ssp)
     return parser
 
 

@@ -78,23 +78,28 @@ def duration_of(s: sc.Scenario, motion) -> float:
 
 
 def run_scenario(s: sc.Scenario, fmu_paths: dict, progress: Optional[Callable] = None):
-    """Run one scenario; return (CoSimResult, metrics.Response)."""
+    """Run one scenario; return (CoSimResult, metrics.Response or None if the scenario's
+    ``outputs`` leave out signals the metrics need)."""
     motion = sc.ground_motion(s)
     params = sc.fmu_parameters(s)
     if s.damper.enabled:
-        from fmpy import read_model_description
+        from fmus.controller import mr_controller_fmu
+        from fmus.damper import mr_damper_fmu
 
-        known = {}
-        for inst, model in (("damper", "MRDamper"), ("controller", "MRController")):
-            md = read_model_description(str(fmu_paths[model]))
-            known[inst] = {v.name for v in md.modelVariables if v.causality == "parameter"}
-        sc.check_parameter_names(s, known)
+        tables = {"damper": mr_damper_fmu.variable_table(),
+                  "controller": mr_controller_fmu.variable_table(s.structure.stories)}
+        sc.check_parameter_names(s, {inst: {v.name for v in table if v.causality == "parameter"}
+                                     for inst, table in tables.items()})
     sim = CoSimulation(instances(s), ground=motion, parameters=params, backend=s.simulation.backend,
                        fmu_paths=fmu_paths, n_stories=s.structure.stories, step_size_s=s.simulation.step_s,
                        order=s.simulation.order)
     record = list(s.simulation.outputs) or None
     result = sim.run(duration_of(s, motion), record=record, decimation=s.simulation.decimation, progress=progress)
-    return result, response_of(result, s)
+    try:
+        response = response_of(result, s)
+    except KeyError:  # the scenario recorded only some outputs: no metrics
+        response = None
+    return result, response
 
 
 def response_of(result, s: sc.Scenario) -> metrics.Response:

@@ -13,7 +13,8 @@ from cosim import scenario as sc
 
 def test_build_and_validate(tmp_path, capsys):
     assert cli.main(["build", "--out", str(tmp_path)]) == 0
-    assert sorted(p.name for p in tmp_path.glob("*.fmu")) == ["MRController.fmu", "MRDamper.fmu", "ShearFrame.fmu"]
+    assert sorted(p.name for p in tmp_path.glob("*.fmu")) == ["GroundTable.fmu", "MRController.fmu", "MRDamper.fmu",
+                                                             "ShearFrame.fmu"]
     assert cli.main(["validate", str(tmp_path)]) == 0
     assert "0 problems" in capsys.readouterr().out
 

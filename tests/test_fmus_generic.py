@@ -13,7 +13,7 @@ from fmpy.validation import validate_fmu
 
 from cosim.fmi_host import FmuCallError, FmuInstance
 
-MODELS = ["MRDamper", "ShearFrame", "MRController"]
+MODELS = ["MRDamper", "ShearFrame", "MRController", "GroundTable"]
 
 # A plausible, smooth input signal per unit (amplitude, frequency): any value the FMU must accept.
 SIGNALS = {"m": (2e-3, 2.0), "m/s": (2e-2, 2.0), "m/s2": (1.0, 3.0), "N": (200.0, 1.5), "V": (1.0, 1.0)}

@@ -119,7 +119,9 @@ _DEFAULT_STRUCT_LO, _DEFAULT_STRUCT_HI = projection_band(_DEFAULT_STRUCT_EST, ST
 
 #: Default reference model: floor 1 as a heavily damped oscillator at the nominal fundamental
 #: frequency (README "Reference controller defaults").
-_DEFAULT_OMEGA = float(2.0 * math.pi * sfm.natural_frequencies_hz(_NOMINAL_STRUCTURE)[0])
+_FIRST_MODE_RAD_PER_S = float(2.0 * math.pi * sfm.natural_frequencies_hz(_NOMINAL_STRUCTURE)[0])
+#: Reference-model frequency: half the nominal first mode (scripts/tune_adaptive.py, README).
+_DEFAULT_OMEGA = 0.5 * _FIRST_MODE_RAD_PER_S
 
 
 # --------------------------------------------------------------------------------------------
@@ -244,13 +246,16 @@ class ControllerConfig:
     zeta : float, default 0.5 [-]
         Damping ratio of the reference model ``x1'' + 2 zeta w x1' + w^2 x1 = -xg''``.
         Heavily damped so that the command asks mostly for dissipation (README).
-    omega_rad_per_s : float, default (derived) ~34.2 rad/s
-        Natural frequency of the reference model: the nominal structure's fundamental
-        frequency (5.44 Hz for Dyke 1996), so that fc mainly adds damping to the first mode.
-    kappa_N_s_per_m : float, default 1000 N s/m
+    omega_rad_per_s : float, default (derived) ~17.1 rad/s
+        Natural frequency of the reference model: half the nominal structure's fundamental
+        frequency (5.44 Hz for Dyke 1996). Chosen by the grid search of
+        ``scripts/tune_adaptive.py`` on the default benchmark (El Centro and band-limited
+        random motion): a softer reference than the structure asks floor 1 to isolate rather
+        than to stiffen, which the semi-active damper can approximate by dissipating.
+    kappa_N_s_per_m : float, default 300 N s/m
         Feedback gain on the reference error ``xi``: error time constant ``m1/kappa``
-        ~0.1 s (m1 = 98.3 kg), fast against the excitation envelope and 200x below the
-        discrete limit ``h kappa < 2 m1`` at 1 ms.
+        ~0.33 s (m1 = 98.3 kg), and far below the discrete limit ``h kappa < 2 m1`` at 1 ms.
+        From the same grid search (1000 N s/m: score 1.10 against 1.08).
     P_diag : 5 floats, default ``p * theta_S0**2`` with p = 1e-3 1/(N m) (derived)
         Adaptation gains of eq 13, ``theta_S_hat' = -P phi_S xi`` [units of theta_i^2 per N m].
         Scaled by the squared nominal parameters so that every entry adapts at the same
@@ -346,7 +351,7 @@ class ControllerConfig:
     # reference controller
     zeta: float = 0.5
     omega_rad_per_s: float = _DEFAULT_OMEGA
-    kappa_N_s_per_m: float = 1000.0
+    kappa_N_s_per_m: float = 300.0
     P_diag: tuple = tuple(1e-3 * v * v for v in _DEFAULT_STRUCT_EST)
     structure_initial_estimates: tuple = _DEFAULT_STRUCT_EST
     structure_lower_bounds: tuple = _DEFAULT_STRUCT_LO
@@ -373,7 +378,7 @@ class ControllerConfig:
     lqg_force_weight_per_N2: float = 1.0
     lqg_ground_accel_intensity_m2_per_s3: float = 1.0
     lqg_accel_noise_intensity_m2_per_s3: float = 0.04
-    lqg_disp_noise_intensity_m2_s: float = 0.04 / _DEFAULT_OMEGA ** 4
+    lqg_disp_noise_intensity_m2_s: float = 0.04 / _FIRST_MODE_RAD_PER_S ** 4
     # sensor ranges
     max_abs_displacement_m: float = 1.0
     max_abs_velocity_m_per_s: float = 10.0
