@@ -267,11 +267,21 @@ def validate(s: Scenario, origin: str = "scenario") -> Scenario:
     return s
 
 
+def shipped_scenarios() -> dict:
+    """Name -> path of the scenarios shipped with the package (``cosim/data/scenarios``)."""
+    folder = Path(__file__).resolve().parent / "data" / "scenarios"
+    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
+
+
 def load(path) -> Scenario:
-    """Read and check a scenario file; ScenarioError names the file and the key."""
+    """Read and check a scenario file, or a shipped scenario by name (``default``,
+    ``random``, ...); ScenarioError names the file and the key."""
     path = Path(path)
+    if not path.is_file() and path.suffix == "" and str(path) in shipped_scenarios():
+        path = shipped_scenarios()[str(path)]
     if not path.is_file():
-        raise ScenarioError(f"{path}: no such scenario file")
+        raise ScenarioError(f"{path}: no such scenario file (shipped scenarios: "
+                            f"{', '.join(shipped_scenarios())})")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:

@@ -2,6 +2,8 @@
 
 import math
 
+import numpy as np
+
 import pytest
 
 from cosim import ground_motions as gm
@@ -106,3 +108,20 @@ def test_at2_path_relative_to_the_scenario(tmp_path):
         shutil.copy(f, tmp_path / "rec.AT2")
     s = sc.load(write(tmp_path, "[ground_motion]\nsource = 'at2'\npath = 'rec.AT2'\ntime_scale = 1.0"))
     assert sc.ground_motion(s).n_samples == 5372
+
+
+@pytest.mark.parametrize("name", sorted(sc.shipped_scenarios()))
+def test_shipped_scenarios_load_and_run(name, fmu_paths):
+    """Every shipped scenario is valid and runs (0.3 s of it, through the FMUs)."""
+    from cosim import experiments
+
+    s = sc.load(name)
+    assert s.name == name
+    short = s.replace(simulation={"duration_s": 0.3})
+    result, response = experiments.run_scenario(short, fmu_paths)
+    assert result.time[-1] == pytest.approx(0.3, abs=1e-12)
+    assert response is not None and np.all(np.isfinite(response.abs_accel_m_per_s2))
+
+
+def test_default_file_equals_the_built_in_default():
+    assert sc.load("default").to_dict() == sc.Scenario(name="default").to_dict()

@@ -7,6 +7,7 @@ structure) is fixed when the FMU is built.
 """
 
 import dataclasses
+import math
 
 from pythonfmu import Fmi2Slave
 
@@ -207,25 +208,23 @@ class MRController(Fmi2Slave):
         v = w.values
         i = self._in
         ctl = self.law
-        before = ctl.get_state()
-
-        def step():
+        try:
             ctl.step(v[i[0]], v[i[1]], v[i[2]], v[i[3]], v[i[4]], v[i[5]], [v[j] for j in i[6:]], step_size)
-            outs = ((ctl.voltage_V, ctl.command_force_N, ctl.estimated_force_N, ctl.identification_error_N,
-                     ctl.z_hat_m) + tuple(ctl.damper_estimates) + tuple(ctl.theta_S_hat) + (ctl.xi_m_per_s,))
-            if not all(fmi.finite(x) for x in outs):
-                ctl.set_state(before)
-                return w.discard(f"step at t = {current_time!r} s: the control law produced a non-finite value "
-                                 "(step rejected, state unchanged)")
-            for j, x in zip(self._out, outs):
-                v[j] = x
-            v[self._sat] = ctl.saturation_count
-            return True
-
-        ok = w.guarded(f"step at t = {current_time!r} s", step)
-        if not ok and ctl.get_state() != before:
-            w.guarded("restoring the state of the rejected step", lambda: ctl.set_state(before))
-        return ok
+        except ValueError as exc:  # raised before any state changes (the law checks first)
+            return w.discard(f"step at t = {current_time!r} s rejected: {exc}")
+        except Exception as exc:  # noqa: BLE001 - never into pythonfmu
+            w.latch(f"step at t = {current_time!r} s failed: {type(exc).__name__}: {exc}; reset the instance")
+            return False
+        outs = ((ctl.voltage_V, ctl.command_force_N, ctl.estimated_force_N, ctl.identification_error_N,
+                 ctl.z_hat_m) + ctl.damper_estimates + tuple(ctl.theta_S_hat) + (ctl.xi_m_per_s,))
+        if not math.isfinite(sum(outs)):  # cannot happen by design (projection, saturation): a safety net
+            w.latch(f"step at t = {current_time!r} s: the control law produced a non-finite value; "
+                    "reset the instance")
+            return False
+        for j, x in zip(self._out, outs):
+            v[j] = x
+        v[self._sat] = ctl.saturation_count
+        return True
 
     def _get_fmu_state(self):
         return self.w.get_state(self.law.get_state() if self.law is not None else ())

@@ -6,6 +6,8 @@ the benchmark). Both models' parameters are exposed; the defaults are the preset
 ``lugre_fit_spencer`` and ``spencer1997``.
 """
 
+import math
+
 from pythonfmu import Fmi2Slave
 
 from fmus import _fmu_support as fmi
@@ -141,21 +143,18 @@ class MRDamper(Fmi2Slave):
         v = w.values
         damper = self.damper
         before = damper.get_state()
-
-        def step():
+        try:
             damper.step(v[self._in[0]], v[self._in[1]], v[self._in[2]], step_size)
-            if not all(fmi.finite(s) for s in damper.get_state()):
-                damper.set_state(before)
-                return w.discard(f"step at t = {current_time!r} s: inputs displacement = {v[self._in[0]]!r} m, "
-                                 f"velocity = {v[self._in[1]]!r} m/s drive the damper state out of the finite "
-                                 "range (step rejected, state unchanged)")
-            w.inputs_changed = True
-            return True
-
-        ok = w.guarded(f"step at t = {current_time!r} s", step)
-        if not ok and damper.get_state() != before:
-            w.guarded("restoring the state of the rejected step", lambda: damper.set_state(before))
-        return ok
+        except Exception as exc:  # noqa: BLE001 - never into pythonfmu
+            damper.set_state(before)
+            return w.discard(f"step at t = {current_time!r} s rejected: {exc} (state unchanged)")
+        if not math.isfinite(sum(damper.get_state())):
+            damper.set_state(before)
+            return w.discard(f"step at t = {current_time!r} s: inputs displacement = {v[self._in[0]]!r} m, "
+                             f"velocity = {v[self._in[1]]!r} m/s drive the damper state out of the finite "
+                             "range (step rejected, state unchanged)")
+        w.inputs_changed = True
+        return True
 
     def _get_fmu_state(self):
         return self.w.get_state(self.damper.get_state())
