@@ -92,7 +92,7 @@ def cmd_run(args) -> int:
     json_path = result.write_json(out / f"{s.name}.json", scenario=s.to_dict(), metrics=summary)
     print(f"{s.name}: {len(result)} rows, {result.info.get('wall_time_s', float('nan')):.2f} s wall time")
     if summary is None:
-        print(f"(the scenario's outputs leave out signals the summary needs: no metrics)")
+        print("(the scenario's outputs leave out signals the summary needs: no metrics)")
         print(f"wrote {csv_path} and {json_path}")
         return 0
     for i, (pk, rms) in enumerate(zip(summary["peak_abs_accel_m_per_s2"], summary["rms_abs_accel_m_per_s2"]), 1):

@@ -5,7 +5,6 @@ damper hysteresis test. The command line (``cosim.cli``) only parses arguments a
 from __future__ import annotations
 
 import csv
-import dataclasses
 import json
 import math
 import tempfile

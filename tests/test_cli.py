@@ -7,8 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim import cli, metrics
-from cosim import scenario as sc
+from cosim import cli
 
 
 def test_build_and_validate(tmp_path, capsys):
