@@ -270,6 +270,22 @@ class Wiring:
             self.log_error(f"{what} failed: {type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}")
             return False
 
+    def initialize(self, build: Callable[[], None]) -> None:
+        """Run ``build`` (check the parameters, make the physics objects) at
+        fmi2ExitInitializationMode; on failure log why and latch the error, so that every
+        following step is rejected (pythonfmu cannot return fmi2Error from here)."""
+        def run():
+            build()
+            self.initialized = True
+            self.inputs_changed = True
+
+        if not self.guarded("parameter check", run):
+            self.latch("invalid parameters: see the previous message; every step will be rejected")
+
+    def step_rejection(self, step_size: float, input_indices: Sequence[int] = ()) -> Optional[str]:
+        """Why a step cannot be taken (latched error, bad step size, non-finite input), or None."""
+        return self.error or self.check_step_size(step_size) or self.check_inputs(input_indices)
+
     # -- FMU state -------------------------------------------------------------------------------
     def get_state(self, hidden: Sequence) -> dict:
         return {"values": list(self.values), "hidden": list(hidden), "initialized": self.initialized,
@@ -281,6 +297,16 @@ class Wiring:
         self.error = state["error"]
         self.inputs_changed = True
         return list(state["hidden"])
+
+    def restore(self, state: dict, set_hidden: Callable[[list], None]) -> None:
+        """fmi2SetFMUstate: the variables, then the hidden physics state through ``set_hidden``
+        (skipped for a state saved before initialisation), never raising into pythonfmu."""
+        def run():
+            hidden = self.set_state(state)
+            if hidden:
+                set_hidden(hidden)
+
+        self.guarded("restoring the FMU state", run)
 
 
 def finish_model_description(root: Element, specs: Sequence[VarSpec], step_size_s: float = 1e-3) -> Element:

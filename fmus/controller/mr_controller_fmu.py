@@ -185,18 +185,14 @@ class MRController(Fmi2Slave):
         return dataclasses.replace(default_config(self.n_stories), **kwargs)
 
     def exit_initialization_mode(self):
-        def init():
+        def build():
             self.law = law.MRControllerLaw(self._config(), self.n_stories)
-            self.w.initialized = True
 
-        if not self.w.guarded("parameter check", init):
-            self.w.latch("invalid parameters: see the previous message; every step will be rejected")
+        self.w.initialize(build)
 
     def do_step(self, current_time, step_size):
         w = self.w
-        if w.error is not None:
-            return w.discard(w.error)
-        msg = w.check_step_size(step_size) or w.check_inputs(self._in)
+        msg = w.step_rejection(step_size, self._in)
         if msg:
             return w.discard(msg)
         if step_size != self._checked_h:
@@ -230,12 +226,7 @@ class MRController(Fmi2Slave):
         return self.w.get_state(self.law.get_state() if self.law is not None else ())
 
     def _set_fmu_state(self, state):
-        def restore():
-            hidden = self.w.set_state(state)
-            if self.law is not None and hidden:
-                self.law.set_state(hidden)
-
-        self.w.guarded("restoring the FMU state", restore)
+        self.w.restore(state, lambda hidden: self.law is not None and self.law.set_state(hidden))
 
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})

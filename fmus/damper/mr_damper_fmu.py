@@ -115,7 +115,7 @@ class MRDamper(Fmi2Slave):
         return self._force
 
     def exit_initialization_mode(self):
-        def init():
+        def build():
             w = self.w
             model = w.get("model")
             if model == MODEL_LUGRE:
@@ -127,17 +127,12 @@ class MRDamper(Fmi2Slave):
             else:
                 raise ValueError(f"model = {model!r}: must be {MODEL_LUGRE} (LuGre) or {MODEL_BOUC_WEN} (Bouc-Wen)")
             self.damper = dm.make_damper(params, w.get("v_max"))
-            w.initialized = True
-            w.inputs_changed = True
 
-        if not self.w.guarded("parameter check", init):
-            self.w.latch("invalid parameters: see the previous message; every step will be rejected")
+        self.w.initialize(build)
 
     def do_step(self, current_time, step_size):
         w = self.w
-        if w.error is not None:
-            return w.discard(w.error)
-        msg = w.check_step_size(step_size) or w.check_inputs(self._in)
+        msg = w.step_rejection(step_size, self._in)
         if msg:
             return w.discard(msg)
         v = w.values
@@ -160,12 +155,7 @@ class MRDamper(Fmi2Slave):
         return self.w.get_state(self.damper.get_state())
 
     def _set_fmu_state(self, state):
-        def restore():
-            hidden = self.w.set_state(state)
-            if hidden:
-                self.damper.set_state(hidden)
-
-        self.w.guarded("restoring the FMU state", restore)
+        self.w.restore(state, self.damper.set_state)
 
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})

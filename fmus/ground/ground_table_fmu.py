@@ -83,20 +83,16 @@ class GroundTable(Fmi2Slave):
                          "every step will be rejected")
 
     def exit_initialization_mode(self):
-        def init():
+        def build():
             v = self.w.values
             if self.record is not None:
                 self.player = gt.GroundTable(self.record, v[self._amp], v[self._ts])
-            self.w.initialized = True
 
-        if not self.w.guarded("parameter check", init):
-            self.w.latch("invalid parameters: see the previous message; every step will be rejected")
+        self.w.initialize(build)
 
     def do_step(self, current_time, step_size):
         w = self.w
-        if w.error is not None:
-            return w.discard(w.error)
-        msg = w.check_step_size(step_size)
+        msg = w.step_rejection(step_size)
         if msg:
             return w.discard(msg)
         if not fmi.finite(current_time):
@@ -108,12 +104,10 @@ class GroundTable(Fmi2Slave):
         return self.w.get_state([self.time_s])
 
     def _set_fmu_state(self, state):
-        def restore():
-            hidden = self.w.set_state(state)
-            if hidden:
-                self.time_s = float(hidden[0])
+        def set_time(hidden):
+            self.time_s = float(hidden[0])
 
-        self.w.guarded("restoring the FMU state", restore)
+        self.w.restore(state, set_time)
 
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})

@@ -94,22 +94,17 @@ class ShearFrame(Fmi2Slave):
 
     # -- FMI ------------------------------------------------------------------------------------
     def exit_initialization_mode(self):
-        def init():
+        def build():
             v = self.w.values
             params = sfm.ShearFrameParams([v[i] for i in self._par_m], [v[i] for i in self._par_k],
                                           [v[i] for i in self._par_c])
             self.frame = sfm.ShearFrame(params)
-            self.w.initialized = True
-            self.w.inputs_changed = True
 
-        if not self.w.guarded("parameter check", init):
-            self.w.latch("invalid parameters: see the previous message; every step will be rejected")
+        self.w.initialize(build)
 
     def do_step(self, current_time, step_size):
         w = self.w
-        if w.error is not None:
-            return w.discard(w.error)
-        msg = w.check_step_size(step_size) or w.check_inputs(self._in)
+        msg = w.step_rejection(step_size, self._in)
         if msg:
             return w.discard(msg)
         v = w.values
@@ -124,12 +119,7 @@ class ShearFrame(Fmi2Slave):
         return self.w.get_state(self.frame.get_state() if self.frame is not None else ())
 
     def _set_fmu_state(self, state):
-        def restore():
-            hidden = self.w.set_state(state)
-            if self.frame is not None and hidden:
-                self.frame.set_state(hidden)
-
-        self.w.guarded("restoring the FMU state", restore)
+        self.w.restore(state, lambda hidden: self.frame is not None and self.frame.set_state(hidden))
 
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})
