@@ -82,11 +82,11 @@ def cmd_run(args) -> int:
 
     s = _load_scenario(args.scenario)
     out = Path(args.out) if args.out else DEFAULT_RESULTS / s.name
-    out.mkdir(parents=True, exist_ok=True)
+    motion = experiments.sc.ground_motion(s)  # a bad record fails here, before anything is written
     with experiments.fmu_folder(s.structure.stories, args.fmus) as paths:
-        motion = experiments.sc.ground_motion(s)
         steps = int(round(experiments.duration_of(s, motion) / s.simulation.step_s))
         result, resp = experiments.run_scenario(s, paths, progress_bars(s.name, steps))
+    out.mkdir(parents=True, exist_ok=True)
     summary = metrics.summary(resp) if resp is not None else None
     csv_path = result.write_csv(out / f"{s.name}.csv")
     json_path = result.write_json(out / f"{s.name}.json", scenario=s.to_dict(), metrics=summary)

@@ -180,8 +180,10 @@ def compare(base: sc.Scenario, out_dir: Path, fmu_paths: dict, progress: Optiona
     ``{"cases": [CaseResult], "files": [...], "table": str}``.
     """
     out_dir = Path(out_dir)
-    (out_dir / "runs").mkdir(parents=True, exist_ok=True)
     bases = {"El Centro": base, "random": base.replace(ground_motion=RANDOM_MOTION)}
+    for motion in motions:  # a bad record fails here, before anything is written
+        sc.ground_motion(bases[motion])
+    (out_dir / "runs").mkdir(parents=True, exist_ok=True)
     results = []
     for motion in motions:
         b = bases[motion]

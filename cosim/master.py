@@ -55,6 +55,7 @@ __all__ = [
     "ORDERS",
     "BACKENDS",
     "DEFAULT_STEP_S",
+    "INPUT_NOISE_BAND_HZ",
     "PROGRESS_EVERY_STEPS",
     "Connection",
     "AlgebraicLoopError",
@@ -624,6 +625,44 @@ def _set_op(writer, slots, val):
     return op
 
 
+def _noisy_set_op(writer, slots, val, noise, clock, h):
+    """Like :func:`_set_op`, plus measurement noise: ``noise[i]`` (samples on the grid, or
+    None) is added to the i-th value; the sample index is the current step ``k = t_k / h``
+    (``clock[0] = k h`` exactly, so rounding recovers k)."""
+    g = _gather(slots)
+    noisy = [(i, n) for i, n in enumerate(noise) if n is not None]
+
+    def op():
+        values = list(g(val))
+        k = round(clock[0] / h)
+        for i, n in noisy:
+            values[i] += n[k]
+        writer(values)
+
+    return op
+
+
+#: Default band [Hz] of :class:`CoSimulation`'s ``input_noise`` (2-tuple specs).
+INPUT_NOISE_BAND_HZ = (0.0, 100.0)
+
+
+def _check_noise_spec(port: str, spec, h: float) -> tuple:
+    what = f"input_noise[{port!r}]"
+    if not isinstance(spec, (tuple, list)) or len(spec) not in (2, 4):
+        raise ValueError(f"{what} = {spec!r}: must be (rms, seed) or (rms, seed, f_low_hz, f_high_hz)")
+    rms, seed = spec[0], spec[1]
+    f_low, f_high = (spec[2], spec[3]) if len(spec) == 4 else INPUT_NOISE_BAND_HZ
+    for name, v in (("rms", rms), ("f_low_hz", f_low), ("f_high_hz", f_high)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0.0):
+            raise ValueError(f"{what}: {name} = {v!r}: must be finite and >= 0")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"{what}: seed = {seed!r}: must be an integer >= 0")
+    f_high = min(float(f_high), 0.5 / h)  # never above the grid's Nyquist frequency
+    if not f_low < f_high:
+        raise ValueError(f"{what}: band [{f_low!r}, {f_high!r}] Hz: must have f_low_hz < f_high_hz <= 1/(2 h)")
+    return float(rms), int(seed), float(f_low), f_high
+
+
 class CoSimulation:
     """A coupled system and how to run it.
 
@@ -657,6 +696,19 @@ class CoSimulation:
         the instances of model ``MRController``.
     logging_on : bool
         FMU logging (messages are collected and quoted in errors).
+    input_noise : mapping, optional
+        Measurement noise on connected inputs: ``{"instance.input": (rms, seed)}`` or
+        ``(rms, seed, f_low_hz, f_high_hz)``. At every transfer into that input at ``t_k`` the
+        master writes ``value + n_k`` instead of the value, with ``n`` the samples on the
+        communication grid ``t_k = k h, k = 0..n_steps`` of
+        :func:`~cosim.ground_motions.band_limited_white_noise` (Gaussian, ideal band-pass,
+        sample RMS exactly ``rms``, in the input's unit; band default
+        :data:`INPUT_NOISE_BAND_HZ`, the upper edge capped at ``1/(2h)``). Deterministic: the
+        same spec, step and number of steps give the same bits; the sequence depends on the
+        run's number of steps (the filter is circular over the run), so a longer run does not
+        extend a shorter one's noise. The source's own value (and every other input it feeds)
+        is unchanged; a recorded noisy input shows the noisy value. Use distinct seeds for
+        independent noises.
 
     Orders
     ------
@@ -712,7 +764,8 @@ class CoSimulation:
                  fixed_inputs: Optional[Mapping[str, float]] = None, backend: str = "fmu",
                  fmu_paths: Optional[Mapping[str, Union[str, Path]]] = None, n_stories: Optional[int] = None,
                  step_size_s: float = DEFAULT_STEP_S, order: str = "gauss-seidel",
-                 sampled: Optional[Sequence[str]] = None, logging_on: bool = True):
+                 sampled: Optional[Sequence[str]] = None, logging_on: bool = True,
+                 input_noise: Optional[Mapping[str, Sequence]] = None):
         if not models:
             raise ValueError("models: at least one instance is needed")
         self.models = OrderedDict((str(k), str(v)) for k, v in models.items())
@@ -774,6 +827,14 @@ class CoSimulation:
             if s not in self.models:
                 raise ValueError(f"sampled: instance {s!r} is not in models {list(self.models)}")
         self.sampled = tuple(sampled)
+        self.input_noise = {}
+        for port, spec in (input_noise or {}).items():
+            _split_port(port, "input_noise key")
+            if port not in targets:
+                raise ValueError(f"input_noise: {port!r} is not the target of a connection "
+                                 "(noise is added to transferred values)")
+            self.input_noise[str(port)] = _check_noise_spec(port, spec, self.step_size_s)
+        self._noise = {}
         self.ground = ground
         self.logging_on = logging_on
         #: the units of the last run (kept after it for inspection: ``.freed``, ``.messages``)
@@ -862,6 +923,30 @@ class CoSimulation:
             values = values[: n_steps + 1]
         return values.tolist()
 
+    def _noise_samples(self, n_steps: int) -> dict:
+        """``{target port: list of n_steps + 1 noise samples}`` for :attr:`input_noise`."""
+        from .ground_motions import band_limited_white_noise
+
+        out = {}
+        h = self.step_size_s
+        times = np.arange(n_steps + 1, dtype=float) * h
+        for port, (rms, seed, f_low, f_high) in self.input_noise.items():
+            if n_steps < 1:
+                out[port] = [0.0] * (n_steps + 1)
+                continue
+            noise = band_limited_white_noise(n_steps * h, h, f_low, f_high, rms, seed)
+            out[port] = np.asarray(noise.at(times), dtype=float).tolist()
+        return out
+
+    def _set_op(self, unit, cs, slot, val, clock):
+        """The write of the connections ``cs`` (all into ``unit``): plain, or with noise."""
+        writer = unit.writer([c.target_variable for c in cs])
+        slots = [slot[c.source] for c in cs]
+        noise = [self._noise.get(c.target) for c in cs]
+        if all(n is None for n in noise):
+            return _set_op(writer, slots, val)
+        return _noisy_set_op(writer, slots, val, noise, clock, self.step_size_s)
+
     # -- run -------------------------------------------------------------------------------------
     def run(self, duration_s: float, record: Optional[Sequence[str]] = None, decimation: int = 1,
             progress: Optional[Callable[[int, int], None]] = None) -> CoSimResult:
@@ -892,6 +977,7 @@ class CoSimulation:
         h = self.step_size_s
         n_steps = _count_steps(duration_s, h)
         ground = self._ground_samples(n_steps)
+        self._noise = self._noise_samples(n_steps)
         clock = [0.0]
         started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
         units = OrderedDict()
@@ -949,6 +1035,8 @@ class CoSimulation:
             "n_stories": self.n_stories,
             "parameters": self.parameters,
             "fixed_inputs": self.fixed_inputs,
+            "input_noise": {p: {"rms": r, "seed": sd, "band_hz": [lo, hi]}
+                            for p, (r, sd, lo, hi) in self.input_noise.items()},
             "connections": [[c.source, c.target] for c in self.connections],
             "sampled": list(self.sampled) if self.order == "gauss-seidel" else [],
             "ground": _ground_info(self.ground),
@@ -1024,7 +1112,7 @@ class CoSimulation:
                 for inst, unit in units.items():
                     cs = [c for c in kept if c.target_instance == inst and point[c] == d]
                     if cs:
-                        ops.append(_set_op(unit.writer([c.target_variable for c in cs]), [slot[c.source] for c in cs], val))
+                        ops.append(self._set_op(unit, cs, slot, val, clock))
             return ops
 
         # at t_0 everything; at t_k > 0 not the transfers out of the sampled instances into the
@@ -1109,7 +1197,7 @@ class CoSimulation:
         for inst, unit in units.items():
             cs = [c for c in conns if c.target_instance == inst]
             if cs:
-                sets.append(_set_op(unit.writer([c.target_variable for c in cs]), [slot[c.source] for c in cs], val))
+                sets.append(self._set_op(unit, cs, slot, val, clock))
         app = rows.append
         # initialisation: read all, then write all, as many times as there are instances
         val[0] = ground[0]

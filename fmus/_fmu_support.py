@@ -94,6 +94,15 @@ class VarSpec:
         type: ``"Real"`` or ``"Integer"``.
         depends_on: outputs only: names of the inputs with direct feedthrough to this output;
             ``()`` means none (the output is a function of the FMU's states).
+        min, max: parameters only: the declared range, written as the FMI 2.0 ``min`` / ``max``
+            attributes (inclusive bounds); ``None`` for no bound. A Real parameter must in any
+            case be finite.
+        min_exclusive, max_exclusive: the bound itself is excluded (rule ``> min`` / ``< max``,
+            which FMI 2.0's inclusive ``min`` / ``max`` cannot say; the attribute still holds
+            the bound).
+        rule: what else the value must satisfy that one variable's range cannot say (a rule
+            involving other parameters, e.g. ``"<= 1/identification.sigma_1"``); it is part of
+            the message (:attr:`rule_text`), checked by the physics, not by :meth:`range_violation`.
     """
 
     name: str
@@ -103,6 +112,11 @@ class VarSpec:
     start: float = 0.0
     type: str = "Real"
     depends_on: tuple[str, ...] = ()
+    min: Optional[float] = None
+    max: Optional[float] = None
+    min_exclusive: bool = False
+    max_exclusive: bool = False
+    rule: str = ""
 
     def __post_init__(self):
         if self.causality not in _CAUSALITY:
@@ -113,6 +127,51 @@ class VarSpec:
             raise ValueError(f"{self.name}: type {self.type!r} must be 'Real' or 'Integer'")
         if self.depends_on and self.causality != "output":
             raise ValueError(f"{self.name}: only outputs have dependencies")
+        has_range = self.min is not None or self.max is not None or self.rule
+        if has_range and self.causality != "parameter":
+            raise ValueError(f"{self.name}: only parameters have a declared range")
+        if (self.min_exclusive and self.min is None) or (self.max_exclusive and self.max is None):
+            raise ValueError(f"{self.name}: an exclusive bound needs the bound")
+        for bound in (self.min, self.max):
+            if bound is not None and not (finite(bound) and (self.type == "Real" or bound == int(bound))):
+                raise ValueError(f"{self.name}: bound {bound!r} must be finite (an integer for Integer)")
+        if self.min is not None and self.max is not None and not self.min < self.max:
+            raise ValueError(f"{self.name}: min = {self.min!r} must be < max = {self.max!r}")
+        if self.causality == "parameter":
+            violation = self.range_violation(int(self.start) if self.type == "Integer" else float(self.start))
+            if violation:
+                raise ValueError(f"start value out of the declared range: {violation}")
+
+    @property
+    def rule_text(self) -> str:
+        """The rule a parameter value must satisfy, as it appears in messages ("finite and > 0")."""
+        parts = []
+        if self.min is not None:
+            parts.append(f"{'>' if self.min_exclusive else '>='} {self._bound_text(self.min)}")
+        if self.max is not None:
+            parts.append(f"{'<' if self.max_exclusive else '<='} {self._bound_text(self.max)}")
+        if self.rule:
+            parts.append(self.rule)
+        if self.type == "Integer":
+            return " ".join(["an integer", " and ".join(parts)]).strip()
+        return " and ".join(["finite"] + parts)
+
+    def _bound_text(self, bound) -> str:
+        return str(int(bound)) if self.type == "Integer" else repr(float(bound)).removesuffix(".0")
+
+    def range_violation(self, value) -> Optional[str]:
+        """``"<name> = <value> <unit>: must be <rule>"`` if ``value`` breaks the declared range (or is
+        not finite / not an integer), else None. The cross-parameter ``rule`` is not checked here."""
+        if self.type == "Integer":
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        else:
+            ok = finite(value) and not isinstance(value, bool)
+        if ok and self.min is not None:
+            ok = value > self.min if self.min_exclusive else value >= self.min
+        if ok and self.max is not None:
+            ok = value < self.max if self.max_exclusive else value <= self.max
+        unit = "" if self.unit == "1" else f" {self.unit}"
+        return None if ok else f"{self.name} = {value!r}{unit}: must be {self.rule_text}"
 
     @property
     def variability(self) -> Fmi2Variability:
@@ -163,6 +222,7 @@ class Wiring:
         #: set by every input setter; FMUs with direct feedthrough recompute outputs lazily
         self.inputs_changed = True
         self.error: Optional[str] = None  # latched error: every do_step discards while set
+        self._parameter_indices = [i for i, s in enumerate(self.specs) if s.causality == "parameter"]
         getters = dict(getters or {})
         for i, spec in enumerate(self.specs):
             cls = Real if spec.type == "Real" else Integer
@@ -275,16 +335,33 @@ class Wiring:
         fmi2ExitInitializationMode; on failure log why and latch the error, so that every
         following step is rejected (pythonfmu cannot return fmi2Error from here)."""
         def run():
+            for i in self._parameter_indices:
+                violation = self.specs[i].range_violation(self.values[i])
+                if violation:
+                    raise ValueError(violation)
             build()
-            self.initialized = True
-            self.inputs_changed = True
 
-        if not self.guarded("parameter check", run):
-            self.latch("invalid parameters: see the previous message; every step will be rejected")
+        try:
+            run()
+        except ValueError as exc:  # our checks' and our physics' way of naming a bad value
+            self.latch(f"invalid parameter: {exc}; every step will be rejected")
+            return
+        except Exception as exc:  # noqa: BLE001 - the host must survive any failure
+            self.latch(f"parameter check failed: {type(exc).__name__}: {exc}; every step will be rejected\n"
+                       f"{traceback.format_exc(limit=4)}")
+            return
+        self.initialized = True
+        self.inputs_changed = True
 
     def step_rejection(self, step_size: float, input_indices: Sequence[int] = ()) -> Optional[str]:
-        """Why a step cannot be taken (latched error, bad step size, non-finite input), or None."""
-        return self.error or self.check_step_size(step_size) or self.check_inputs(input_indices)
+        """Why a step cannot be taken (latched error, not initialised, bad step size, non-finite
+        input), or None."""
+        if self.error:
+            return self.error
+        if not self.initialized:
+            return ("fmi2DoStep called before initialisation: call fmi2SetupExperiment, "
+                    "fmi2EnterInitializationMode and fmi2ExitInitializationMode first (step rejected)")
+        return self.check_step_size(step_size) or self.check_inputs(input_indices)
 
     # -- FMU state -------------------------------------------------------------------------------
     def get_state(self, hidden: Sequence) -> dict:
@@ -311,7 +388,8 @@ class Wiring:
 
 def finish_model_description(root: Element, specs: Sequence[VarSpec], step_size_s: float = 1e-3) -> Element:
     """Add what pythonfmu 0.7.0 leaves out of modelDescription.xml: UnitDefinitions, a unit on
-    every Real variable, output dependencies, and a default experiment step size.
+    every Real variable, the parameters' ``min`` / ``max``, output dependencies, and a default
+    experiment step size.
 
     The element order follows the FMI 2.0 schema (UnitDefinitions right after CoSimulation).
     """
@@ -331,8 +409,12 @@ def finish_model_description(root: Element, specs: Sequence[VarSpec], step_size_
         name = sv.get("name")
         index_of[name] = i + 1
         spec = by_name[name]
+        element = sv.find(spec.type)
         if spec.type == "Real":
-            sv.find("Real").set("unit", spec.unit)
+            element.set("unit", spec.unit)
+        for attribute, bound in (("min", spec.min), ("max", spec.max)):
+            if bound is not None:
+                element.set(attribute, str(int(bound)) if spec.type == "Integer" else repr(float(bound)))
 
     outputs = root.find("ModelStructure/Outputs")
     if outputs is not None:

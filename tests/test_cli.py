@@ -86,3 +86,17 @@ def test_hysteresis(tmp_path, fmu_dir, capsys, monkeypatch):
     forces = [r["peak_force_N"] for r in report["rows"]]
     assert forces == sorted(forces) and forces[-1] > 2 * forces[0]
     assert (out / "hysteresis.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("command", ["run", "compare"])
+def test_malformed_record_is_one_line_error_and_writes_nothing(tmp_path, capsys, command):
+    record = tmp_path / "short.AT2"
+    record.write_text("PEER NGA STRONG MOTION DATABASE RECORD\nx\nACCELERATION TIME SERIES IN UNITS OF G\n"
+                      "NPTS=   10, DT=   .0100 SEC\n  .1E-02  .2E-02  .3E-02\n")  # 3 values, NPTS says 10
+    scen = tmp_path / "s.toml"
+    scen.write_text("[ground_motion]\nsource = 'at2'\npath = 'short.AT2'\n")
+    out = tmp_path / "out"
+    assert cli.main([command, str(scen), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "short.AT2" in err and "NPTS" in err
+    assert not out.exists()

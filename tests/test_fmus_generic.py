@@ -153,12 +153,34 @@ def test_rollback_reproduces_steps_bit_for_bit(fmu_paths, name):
 
 @pytest.mark.parametrize("name", MODELS)
 def test_fixed_parameter_after_initialisation_is_ignored_and_logged(fmu_paths, name):
+    """Every parameter (generated from the model description), Real and Integer: setting it
+    after initialisation is an illegal call (FMI 2.0 asks for fmi2Error; pythonfmu's setters
+    cannot return a status), so the FMU logs an error naming it and keeps the value: the run
+    continues exactly like a run that never saw the calls (==)."""
     path = model_path(fmu_paths, name)
     md = read_model_description(str(path))
-    param = next(v for v in md.modelVariables if v.causality == "parameter" and v.type == "Real")
+    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    params = [v for v in md.modelVariables if v.causality == "parameter"]
+    h = 1e-3
+
+    def run(fmu):
+        record = []
+        for k in range(3):
+            drive(fmu, md, k, h)
+            fmu.do_step(k * h, h)
+            record.append(fmu.get(outputs))
+        return record
+
+    with FmuInstance(path, "reference") as ref:
+        ref.setup()
+        expected = run(ref)
     with FmuInstance(path, "dut") as fmu:
         fmu.setup()
-        before = fmu.get([param.name])
-        fmu.set({param.name: 2.0 * before[0] + 1.0})
-        assert fmu.get([param.name]) == before
-        assert any(param.name in m and "fixed parameter" in m for m in fmu.messages_text())
+        for param in params:
+            before = fmu.get([param.name])
+            new = before[0] + 1 if param.type == "Integer" else 2.0 * before[0] + 1.0
+            fmu.set({param.name: new})
+            assert fmu.get([param.name]) == before, param.name
+            last = fmu.messages_text()[-1]
+            assert last.startswith("[Error]") and param.name in last and "fixed parameter" in last
+        assert run(fmu) == expected

@@ -50,6 +50,59 @@ SCALARS = (
     ("range.force", "max_abs_force_N", "N", "Sensor range: the measured force is saturated to +-this"),
 )
 
+# Declared range of each parameter (VarSpec keywords): ControllerConfig.__post_init__'s rules.
+# A rule between several parameters is stated in ``rule`` and checked by ControllerConfig.
+POSITIVE = {"min": 0.0, "min_exclusive": True}
+NON_NEGATIVE = {"min": 0.0}
+SENSOR_RANGE = {"min": 0.0, "min_exclusive": True, "max": 1e12}
+SCALAR_RANGES = {
+    "passive_voltage": NON_NEGATIVE,
+    "v_max": POSITIVE,
+    "reference.zeta": POSITIVE,
+    "reference.omega": POSITIVE,
+    "reference.kappa": {**POSITIVE, "rule": "communication step < 2 m1_min / kappa"},
+    "identification.lambda1": NON_NEGATIVE,
+    "identification.lambda2": {"min": 0.0, "max": 2.0, "max_exclusive": True},
+    "identification.mu": POSITIVE,
+    "identification.L": {**NON_NEGATIVE, "rule": "<= 1/identification.sigma_1"},
+    "identification.sigma_1": POSITIVE,
+    "inverse.delta": POSITIVE,
+    "lqg.accel_weight": NON_NEGATIVE,
+    "lqg.force_weight": POSITIVE,
+    "lqg.ground_accel_intensity": POSITIVE,
+    "lqg.accel_noise_intensity": POSITIVE,
+    "lqg.disp_noise_intensity": POSITIVE,
+    "range.displacement": SENSOR_RANGE,
+    "range.velocity": SENSOR_RANGE,
+    "range.acceleration": SENSOR_RANGE,
+    "range.force": SENSOR_RANGE,
+}
+
+
+def vector_range(name: str) -> dict:
+    """Declared range of one entry of a VECTORS parameter (ControllerConfig.__post_init__)."""
+    group, _, entry = name.partition(".")
+    if name.startswith("identification.Gamma["):
+        return {**NON_NEGATIVE, "rule": "communication step * Gamma < 2"}
+    if name.startswith("adaptation.P["):
+        return NON_NEGATIVE
+    if group == "damper_lower":  # a passive device; a0_hat > 0 keeps the observer stable
+        return POSITIVE if entry == "a0" else NON_NEGATIVE
+    if group == "damper_initial":  # > 0: it defines the identification coordinates
+        return {**POSITIVE, "rule": f">= damper_lower.{entry} and <= damper_upper.{entry}"}
+    if group == "damper_upper":  # >= the initial estimate, which is > 0
+        return {**POSITIVE, "rule": f">= damper_initial.{entry}"}
+    i = name[name.index("[") + 1:-1]
+    m1 = i == "5"  # theta_S[5] = m1, a floor mass: > 0; the stiffness/damping terms have either sign
+    if name.startswith("structure_initial["):
+        return {**(POSITIVE if m1 else {}), "rule": f">= structure_lower[{i}] and <= structure_upper[{i}]"}
+    if name.startswith("structure_lower["):
+        return POSITIVE if m1 else {}
+    if name.startswith("structure_upper["):
+        return {**(POSITIVE if m1 else {}), "rule": f">= structure_initial[{i}]"}
+    raise KeyError(name)
+
+
 # Five-entry vector parameters: (FMU names, ControllerConfig field, units, description)
 VECTORS = (
     ([f"identification.Gamma[{i}]" for i in range(1, 6)], "Gamma_diag", ("1/s",) * 5,
@@ -59,7 +112,7 @@ VECTORS = (
     ([f"damper_initial.{n}" for n in DAMPER_NAMES], "damper_initial_estimates", DAMPER_UNITS,
      "Initial estimate of the damper's {name}"),
     ([f"damper_lower.{n}" for n in DAMPER_NAMES], "damper_lower_bounds", DAMPER_UNITS,
-     "Projection: lower bound of the damper's {name} estimate (> 0)"),
+     "Projection: lower bound of the damper's {name} estimate (>= 0; > 0 for a0)"),
     ([f"damper_upper.{n}" for n in DAMPER_NAMES], "damper_upper_bounds", DAMPER_UNITS,
      "Projection: upper bound of the damper's {name} estimate"),
     ([f"structure_initial[{i}]" for i in range(1, 6)], "structure_initial_estimates", STRUCTURE_UNITS,
@@ -108,23 +161,25 @@ def variable_table(n_stories: int) -> list:
     table += [V("strategy", "parameter", "1",
                 f"Control strategy [-]: {law.STRATEGY_PASSIVE} = passive (constant passive_voltage), "
                 f"{law.STRATEGY_ADAPTIVE} = fully adaptive (the paper), "
-                f"{law.STRATEGY_CLIPPED_OPTIMAL} = clipped-optimal (Dyke et al. 1996)", cfg.strategy, type="Integer")]
+                f"{law.STRATEGY_CLIPPED_OPTIMAL} = clipped-optimal (Dyke et al. 1996)", cfg.strategy, type="Integer",
+                min=min(law.STRATEGY_NAMES), max=max(law.STRATEGY_NAMES))]
     table += [V("identification.a0_sensitivity", "parameter", "1",
                 "1 = the a0 regressor uses the total derivative of the observer state (default; "
                 "see fmus/controller/README.md), 0 = the paper's literal regressor -|x'| z_hat [-]",
-                int(cfg.a0_sensitivity), type="Integer")]
-    table += [V(name, "parameter", unit, text, getattr(cfg, field)) for name, field, unit, text in SCALARS]
+                int(cfg.a0_sensitivity), type="Integer", min=0, max=1)]
+    table += [V(name, "parameter", unit, text, getattr(cfg, field), **SCALAR_RANGES[name])
+              for name, field, unit, text in SCALARS]
     for names, field, units, text in VECTORS:
         values = getattr(cfg, field)
         for i, (name, unit) in enumerate(zip(names, units)):
             desc = text.format(i=i + 1, name=DAMPER_NAMES[i], theta=STRUCTURE_TEXT[i])
-            table.append(V(name, "parameter", unit, desc, values[i]))
+            table.append(V(name, "parameter", unit, desc, values[i], **vector_range(name)))
     table += [V(f"nominal.mass[{i}]", "parameter", "kg", f"Clipped-optimal nominal model: mass of floor {i}",
-                cfg.nominal_masses_kg[i - 1]) for i in floors]
+                cfg.nominal_masses_kg[i - 1], **POSITIVE) for i in floors]
     table += [V(f"nominal.stiffness[{i}]", "parameter", "N/m", f"Clipped-optimal nominal model: stiffness of story {i}",
-                cfg.nominal_stiffnesses_N_per_m[i - 1]) for i in floors]
+                cfg.nominal_stiffnesses_N_per_m[i - 1], **POSITIVE) for i in floors]
     table += [V(f"nominal.damping[{i}]", "parameter", "N.s/m", f"Clipped-optimal nominal model: damping of story {i}",
-                cfg.nominal_damping_N_s_per_m[i - 1]) for i in floors]
+                cfg.nominal_damping_N_s_per_m[i - 1], **NON_NEGATIVE) for i in floors]
     table += [
         V("voltage", "output", "V", "Damper voltage for [t_k, t_k+1), computed from the inputs at t_k; in [0, v_max]"),
         V("command_force", "output", "N", "Command force fc of the last sample (0 in the passive strategy)"),

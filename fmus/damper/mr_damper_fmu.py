@@ -43,6 +43,32 @@ BOUC_WEN_PARAMETERS = (
     ("boucwen.n", "n", "1", "Spencer n: Bouc-Wen exponent"),
     ("boucwen.eta", "eta_per_s", "1/s", "Spencer eta: bandwidth of the voltage filter u' = -eta (u - v)"),
 )
+# Declared range of each model parameter (VarSpec keywords): the physics' own rules
+# (LuGreParams / BoucWenParams.__post_init__)
+POSITIVE = {"min": 0.0, "min_exclusive": True}
+NON_NEGATIVE = {"min": 0.0}
+PARAMETER_RANGES = {
+    "lugre.sigma_a": NON_NEGATIVE,
+    "lugre.sigma_0": NON_NEGATIVE,
+    "lugre.sigma_1": NON_NEGATIVE,
+    "lugre.sigma_2": NON_NEGATIVE,
+    "lugre.sigma_b": NON_NEGATIVE,
+    "lugre.a0": POSITIVE,
+    "boucwen.c0a": POSITIVE,
+    "boucwen.c0b": NON_NEGATIVE,
+    "boucwen.k0": NON_NEGATIVE,
+    "boucwen.c1a": POSITIVE,
+    "boucwen.c1b": NON_NEGATIVE,
+    "boucwen.k1": NON_NEGATIVE,
+    "boucwen.x0": {},
+    "boucwen.alpha_a": NON_NEGATIVE,
+    "boucwen.alpha_b": NON_NEGATIVE,
+    "boucwen.gamma": POSITIVE,
+    "boucwen.beta": {"rule": "-boucwen.gamma < boucwen.beta <= boucwen.gamma (a bounded z)"},
+    "boucwen.A": POSITIVE,
+    "boucwen.n": {"min": 1.0},
+    "boucwen.eta": POSITIVE,
+}
 INPUTS = ("displacement", "velocity", "voltage")
 
 
@@ -57,12 +83,16 @@ def variable_table() -> list:
         V("voltage", "input", "V", "Commanded voltage; clipped to [0, v_max] (and counted)"),
         V("model", "parameter", "1",
           f"Damper model [-]: {MODEL_LUGRE} = modified LuGre (paper eqs 1-2), "
-          f"{MODEL_BOUC_WEN} = Spencer et al. (1997) modified Bouc-Wen", MODEL_BOUC_WEN, type="Integer"),
-        V("v_max", "parameter", "V", "Maximum voltage of the damper's driver (> 0)", dm.V_MAX_SPENCER_V),
+          f"{MODEL_BOUC_WEN} = Spencer et al. (1997) modified Bouc-Wen", MODEL_BOUC_WEN, type="Integer",
+          min=MODEL_LUGRE, max=MODEL_BOUC_WEN),
+        V("v_max", "parameter", "V", "Maximum voltage of the damper's driver (> 0)", dm.V_MAX_SPENCER_V,
+          **POSITIVE),
     ]
-    table += [V(name, "parameter", unit, f"{text} (default: preset lugre_fit_spencer)", lugre[field])
+    table += [V(name, "parameter", unit, f"{text} (default: preset lugre_fit_spencer)", lugre[field],
+                **PARAMETER_RANGES[name])
               for name, field, unit, text in LUGRE_PARAMETERS]
-    table += [V(name, "parameter", unit, f"{text} (default: preset spencer1997)", bouc_wen[field])
+    table += [V(name, "parameter", unit, f"{text} (default: preset spencer1997)", bouc_wen[field],
+                **PARAMETER_RANGES[name])
               for name, field, unit, text in BOUC_WEN_PARAMETERS]
     table += [
         V("force", "output", "N",
@@ -142,7 +172,9 @@ class MRDamper(Fmi2Slave):
             damper.step(v[self._in[0]], v[self._in[1]], v[self._in[2]], step_size)
         except Exception as exc:  # noqa: BLE001 - never into pythonfmu
             damper.set_state(before)
-            return w.discard(f"step at t = {current_time!r} s rejected: {exc} (state unchanged)")
+            return w.discard(f"step at t = {current_time!r} s with inputs displacement = {v[self._in[0]]!r} m, "
+                             f"velocity = {v[self._in[1]]!r} m/s, voltage = {v[self._in[2]]!r} V rejected: {exc} "
+                             "(state unchanged)")
         if not math.isfinite(sum(damper.get_state())):
             damper.set_state(before)
             return w.discard(f"step at t = {current_time!r} s: inputs displacement = {v[self._in[0]]!r} m, "

@@ -28,7 +28,8 @@ def variable_table() -> list:
           "interpolated at t / time_scale; 0 before t = 0 and after the record; t = end of the last step"),
         V("amplitude_scale", "parameter", "1", "Factor on the record's accelerations (finite; negative flips it)", 1.0),
         V("time_scale", "parameter", "1",
-          "Factor on the record's time axis (> 0; 0.2 compresses the record five times)", 1.0),
+          "Factor on the record's time axis (> 0; 0.2 compresses the record five times)", 1.0,
+          min=0.0, min_exclusive=True),
     ]
 
 

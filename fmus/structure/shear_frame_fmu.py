@@ -26,13 +26,13 @@ def variable_table(n_stories: int) -> list:
           "Force of the damper between ground and floor 1, positive when it resists positive floor-1 velocity"),
     ]
     table += [V(f"mass[{i}]", "parameter", "kg", f"Mass of floor {i} (> 0); default: {source}",
-                defaults.masses_kg[i - 1]) for i in floors]
+                defaults.masses_kg[i - 1], min=0.0, min_exclusive=True) for i in floors]
     table += [V(f"stiffness[{i}]", "parameter", "N/m",
                 f"Stiffness of story {i} (floor {i} to floor {i - 1}; > 0); default: {source}",
-                defaults.stiffnesses_N_per_m[i - 1]) for i in floors]
+                defaults.stiffnesses_N_per_m[i - 1], min=0.0, min_exclusive=True) for i in floors]
     table += [V(f"damping[{i}]", "parameter", "N.s/m",
                 f"Damping of story {i} (floor {i} to floor {i - 1}; >= 0); default: {source}",
-                defaults.damping_N_s_per_m[i - 1]) for i in floors]
+                defaults.damping_N_s_per_m[i - 1], min=0.0) for i in floors]
     table += [V(f"displacement[{i}]", "output", "m", f"Displacement of floor {i} relative to the ground")
               for i in floors]
     table += [V(f"velocity[{i}]", "output", "m/s", f"Velocity of floor {i} relative to the ground")

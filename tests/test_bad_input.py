@@ -1,0 +1,289 @@
+"""Bad input, tried systematically (issue 5), generated from each FMU's modelDescription.xml.
+
+Every case is derived from the model description, so a new parameter or input is covered
+automatically:
+
+* every parameter, set out of its declared range (below ``min``, above ``max``; Real also NaN,
+  +Inf, -Inf): the first fmi2DoStep returns fmi2Discard with a message naming the parameter,
+  the value and the rule, and the instance is then freed without trouble;
+* every input, absurdly large finite values: accepted with finite outputs, or rejected with
+  fmi2Discard and a message naming the input; never a non-finite output, never a crash;
+* calls out of the FMI sequence: fmi2DoStep before initialisation, fmi2Reset and a rerun,
+  fmi2Terminate and fmi2FreeInstance after a discarded step (setting a fixed parameter after
+  initialisation: every parameter, in test_fmus_generic.py).
+
+The outcome of every case is counted per FMU and printed as a table by the last test.
+"""
+
+import collections
+import math
+
+import pytest
+from fmpy import extract, read_model_description
+
+from cosim.fmi_host import FmuCallError, FmuInstance
+from fmus.controller import mr_controller_fmu
+from fmus.damper import mr_damper_fmu
+from fmus.ground import ground_table_fmu
+from fmus.structure import shear_frame_fmu
+
+MODELS = ["MRDamper", "ShearFrame", "MRController", "GroundTable"]
+H = 1e-3
+DISCARD = 2
+ERROR = 3
+LARGE_INPUTS = (1e300, -1e300, 1e30)
+# A plausible, smooth input signal per unit (amplitude, frequency), as in test_fmus_generic.
+SIGNALS = {"m": (2e-3, 2.0), "m/s": (2e-2, 2.0), "m/s2": (1.0, 3.0), "N": (200.0, 1.5), "V": (1.0, 1.0)}
+
+#: the variable table each FMU is built from (the FMUs of the session fixture have 3 stories)
+TABLES = {
+    "MRDamper": mr_damper_fmu.variable_table,
+    "ShearFrame": lambda: shear_frame_fmu.variable_table(3),
+    "MRController": lambda: mr_controller_fmu.variable_table(3),
+    "GroundTable": ground_table_fmu.variable_table,
+}
+
+#: (FMU, kind of case, outcome) -> number of cases
+SUMMARY: collections.Counter = collections.Counter()
+
+
+@pytest.fixture(scope="module")
+def unzipped(fmu_paths, tmp_path_factory):
+    """Each FMU extracted once (instances share the folder: extraction is most of the cost)."""
+    root = tmp_path_factory.mktemp("unzipped")
+    return {name: extract(str(path), unzipdir=str(root / name)) for name, path in fmu_paths.items()}
+
+
+def model_path(fmu_paths, name):
+    if name not in fmu_paths:
+        pytest.skip(f"{name}.fmu is not built by this version")
+    return fmu_paths[name]
+
+
+def variables(md, causality):
+    return [v for v in md.modelVariables if v.causality == causality]
+
+
+def out_of_range_values(var):
+    """(label, value) pairs outside the declared range of ``var``, from its min/max attributes."""
+    cases = []
+    if var.type == "Integer":
+        if var.min is not None:
+            cases.append(("below min", int(var.min) - 1))
+        if var.max is not None:
+            cases.append(("above max", int(var.max) + 1))
+        return cases
+    if var.min is not None:
+        lo = float(var.min)
+        cases.append(("below min", lo - max(1.0, abs(lo))))
+    if var.max is not None:
+        hi = float(var.max)
+        cases.append(("above max", hi + max(1.0, abs(hi))))
+    return cases + [("NaN", math.nan), ("+Inf", math.inf), ("-Inf", -math.inf)]
+
+
+def drive(fmu, md, k):
+    values = {}
+    for v in variables(md, "input"):
+        amp, freq = SIGNALS[v.unit]
+        offset = amp if v.unit == "V" else 0.0
+        values[v.name] = offset + amp * math.sin(2 * math.pi * freq * k * H + 0.1 * len(v.name))
+    fmu.set(values)
+
+
+def run(fmu, md, outputs, steps):
+    """``steps`` driven steps; the outputs after each, as one list."""
+    record = []
+    for k in range(steps):
+        drive(fmu, md, k)
+        fmu.do_step(k * H, H)
+        record.append(fmu.get(outputs))
+    return record
+
+
+# -- 1. every parameter out of its declared range -----------------------------------------------
+@pytest.mark.parametrize("name", MODELS)
+def test_out_of_range_parameter_discards_first_step_and_frees(fmu_paths, unzipped, name):
+    path = model_path(fmu_paths, name)
+    md = read_model_description(str(path))
+    params = variables(md, "parameter")
+    assert params, f"{name} has no parameter"
+    failures = []
+    for var in params:
+        for label, bad in out_of_range_values(var):
+            with FmuInstance(path, "dut", unzip_dir=unzipped[name]) as fmu:
+                fmu.setup(parameters={var.name: bad})  # pythonfmu: exit init cannot return an error
+                try:
+                    fmu.do_step(0.0, H)
+                except FmuCallError as err:
+                    text = err.messages[-1] if err.messages else ""
+                    value_txt = repr(bad) if var.type == "Real" else str(bad)
+                    ok = (err.status == DISCARD and f"{var.name} = {value_txt}" in text and "must be" in text)
+                    if not ok:
+                        failures.append(f"{var.name} {label} ({bad!r}): status {err.status}, message {text!r}")
+                    SUMMARY[name, "parameter out of range", "discard" if ok else "WRONG"] += 1
+                else:
+                    failures.append(f"{var.name} {label} ({bad!r}): step accepted")
+                    SUMMARY[name, "parameter out of range", "ACCEPTED"] += 1
+            # leaving the with-block terminated and freed the instance: reaching here is the check
+    assert failures == []
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_declared_bounds_agree_with_the_physics_at_the_bound(fmu_paths, unzipped, name):
+    """At each declared bound itself: an inclusive bound (FMI 2.0 min/max) is accepted by the
+    physics (the first step succeeds), an exclusive one ("> 0") is rejected. Checks that the
+    table's ranges say what the physics modules' own validation says, and that the model
+    description carries the table's min/max."""
+    path = model_path(fmu_paths, name)
+    md_vars = {v.name: v for v in read_model_description(str(path)).modelVariables}
+    failures = []
+    for spec in TABLES[name]():
+        if spec.causality != "parameter":
+            continue
+        var = md_vars[spec.name]
+        for attribute, bound, exclusive in (("min", spec.min, spec.min_exclusive),
+                                            ("max", spec.max, spec.max_exclusive)):
+            declared = getattr(var, attribute)
+            if (declared is None) != (bound is None) or (bound is not None and float(declared) != bound):
+                failures.append(f"{spec.name}: modelDescription {attribute} = {declared!r}, table {bound!r}")
+            if bound is None:
+                continue
+            value = int(bound) if spec.type == "Integer" else float(bound)
+            with FmuInstance(path, "dut", unzip_dir=unzipped[name]) as fmu:
+                fmu.setup(parameters={spec.name: value})
+                try:
+                    fmu.do_step(0.0, H)
+                    accepted, text = True, ""
+                except FmuCallError as err:
+                    accepted, text = False, (err.messages[-1] if err.messages else "")
+            if accepted == exclusive:
+                failures.append(f"{spec.name} = {value!r} ({'exclusive' if exclusive else 'inclusive'} {attribute}): "
+                                f"{'accepted' if accepted else 'rejected: ' + text}")
+            outcome = "accepted" if accepted else "discard"
+            SUMMARY[name, f"at {'exclusive' if exclusive else 'inclusive'} bound", outcome] += 1
+    assert failures == []
+
+
+# -- 2. absurdly large finite inputs ---------------------------------------------------------------
+@pytest.mark.parametrize("name", MODELS)
+def test_huge_finite_inputs_accepted_finite_or_discarded_naming_the_input(fmu_paths, unzipped, name):
+    path = model_path(fmu_paths, name)
+    md = read_model_description(str(path))
+    outputs = [v.name for v in variables(md, "output")]
+    failures = []
+    for var in variables(md, "input"):
+        for bad in LARGE_INPUTS:
+            with FmuInstance(path, "dut", unzip_dir=unzipped[name]) as fmu:
+                fmu.setup()
+                run(fmu, md, outputs, 2)
+                fmu.set({var.name: bad})
+                try:
+                    fmu.do_step(2 * H, H)
+                    outcome = "accepted"
+                except FmuCallError as err:
+                    text = err.messages[-1] if err.messages else ""
+                    outcome = "discard"
+                    if err.status != DISCARD or var.name not in text:
+                        failures.append(f"{var.name} = {bad!r}: status {err.status}, message {text!r}")
+                        outcome = "WRONG"
+                values = fmu.get(outputs)  # after a discard too: no output may be non-finite
+                bad_out = [o for o, x in zip(outputs, values) if not math.isfinite(x)]
+                if bad_out:
+                    failures.append(f"{var.name} = {bad!r} ({outcome}): non-finite outputs {bad_out}")
+                    outcome = "NON-FINITE"
+                SUMMARY[name, "huge finite input", outcome] += 1
+    assert failures == []
+
+
+# -- 3. calls out of the FMI sequence --------------------------------------------------------------
+@pytest.mark.parametrize("name", MODELS)
+def test_do_step_before_initialisation_rejected_with_message(fmu_paths, unzipped, name):
+    """fmi2DoStep straight after fmi2Instantiate is illegal (FMI 2.0 state machine): the
+    standard asks for fmi2Error; pythonfmu can only give fmi2Discard (do_step returns False)."""
+    path = model_path(fmu_paths, name)
+    with FmuInstance(path, "dut", unzip_dir=unzipped[name]) as fmu:
+        with pytest.raises(FmuCallError) as err:
+            fmu.do_step(0.0, H)
+        assert err.value.status in (DISCARD, ERROR)
+        assert "before initialisation" in err.value.messages[-1]
+    SUMMARY[name, "doStep before init", "discard"] += 1
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_reset_then_rerun_is_bit_for_bit(fmu_paths, unzipped, name):
+    """fmi2Reset returns the instance to the state after fmi2Instantiate (pythonfmu builds a new
+    Python slave): a second run, with the same non-default parameter, equals the first (==)."""
+    path = model_path(fmu_paths, name)
+    md = read_model_description(str(path))
+    outputs = [v.name for v in variables(md, "output")]
+    real_param = next(v for v in variables(md, "parameter") if v.type == "Real" and v.min is not None)
+    value = float(real_param.start) * 1.25 + 0.5  # moves away from min
+    runs = []
+    with FmuInstance(path, "dut", unzip_dir=unzipped[name]) as fmu:
+        for _ in range(2):
+            fmu.setup(parameters={real_param.name: value})
+            runs.append(run(fmu, md, outputs, 40))
+            fmu.call("fmi2Reset", fmu.fmu.reset)
+        # after the reset the parameter is back at its start value
+        assert fmu.get([real_param.name]) == [float(real_param.start)]
+    assert runs[0] == runs[1]
+    SUMMARY[name, "reset + rerun", "bit-for-bit"] += 1
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_terminate_and_free_after_discarded_step(fmu_paths, unzipped, name):
+    path = model_path(fmu_paths, name)
+    md = read_model_description(str(path))
+    bad_param = next(v for v in variables(md, "parameter") if v.type == "Real")
+    fmu = FmuInstance(path, "dut", unzip_dir=unzipped[name])
+    try:
+        fmu.setup(parameters={bad_param.name: math.nan})
+        with pytest.raises(FmuCallError) as err:
+            fmu.do_step(0.0, H)
+        assert err.value.status == DISCARD
+        fmu.call("fmi2Terminate", fmu.fmu.terminate)  # raises unless fmi2OK
+        fmu.fmu.terminate = lambda: None  # free() below must not terminate a second time
+    finally:
+        fmu.free()
+    assert fmu._freed
+    SUMMARY[name, "terminate + free after discard", "ok"] += 1
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_reset_clears_a_latched_parameter_error(fmu_paths, unzipped, name):
+    """After a step discarded for an invalid parameter, fmi2Reset and a valid setup give the
+    same run as a fresh instance (==)."""
+    path = model_path(fmu_paths, name)
+    md = read_model_description(str(path))
+    outputs = [v.name for v in variables(md, "output")]
+    bad_param = next(v for v in variables(md, "parameter") if v.type == "Real")
+    with FmuInstance(path, "reference", unzip_dir=unzipped[name]) as ref:
+        ref.setup()
+        expected = run(ref, md, outputs, 5)
+    with FmuInstance(path, "dut", unzip_dir=unzipped[name]) as fmu:
+        fmu.setup(parameters={bad_param.name: math.inf})
+        with pytest.raises(FmuCallError) as err:
+            fmu.do_step(0.0, H)
+        assert err.value.status == DISCARD and bad_param.name in err.value.messages[-1]
+        fmu.call("fmi2Reset", fmu.fmu.reset)
+        fmu.setup()
+        assert run(fmu, md, outputs, 5) == expected
+    SUMMARY[name, "reset after latched error", "recovered"] += 1
+
+
+# -- summary ---------------------------------------------------------------------------------------
+def test_summary_table(fmu_paths, capsys):
+    """Print the case counts; every parameter case generated from the model descriptions ran."""
+    for name in MODELS:
+        if name in fmu_paths and any(k[0] == name and k[1] == "parameter out of range" for k in SUMMARY):
+            md = read_model_description(str(fmu_paths[name]))
+            expected = sum(len(out_of_range_values(v)) for v in variables(md, "parameter"))
+            ran = sum(n for k, n in SUMMARY.items() if k[0] == name and k[1] == "parameter out of range")
+            assert ran == expected, name
+    with capsys.disabled():
+        print("\n\nBad-input cases per FMU and outcome (tests/test_bad_input.py)")
+        print(f"{'FMU':<14}{'case':<34}{'outcome':<16}{'count':>6}")
+        for (fmu, kind, outcome), n in sorted(SUMMARY.items()):
+            print(f"{fmu:<14}{kind:<34}{outcome:<16}{n:>6}")
+        print(f"{'total':<64}{sum(SUMMARY.values()):>6}")
