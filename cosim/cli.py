@@ -145,6 +145,36 @@ def cmd_ssp(args) -> int:
     return 0
 
 
+def cmd_ensemble(args) -> int:
+    from tqdm import tqdm
+
+    from . import ensemble
+
+    spec = ensemble.load_spec(args.spec)
+    out = Path(args.out) if args.out else DEFAULT_RESULTS / f"ensemble_{spec.name}"
+    bar = tqdm(total=spec.samples, desc=f"ensemble {spec.name}", unit="sample", disable=None, mininterval=0.5)
+
+    def progress(done, total):
+        bar.update(done - bar.n)
+
+    try:
+        report = ensemble.run_ensemble(spec, out, scheduler=args.scheduler, workers=args.workers, fmu_dir=args.fmus,
+                                       progress=progress)
+    except KeyboardInterrupt:
+        bar.close()
+        _, rows = ensemble.read_results(out / ensemble.RESULTS_FILE)
+        print(f"interrupted: {len(rows)} of {spec.samples} samples saved in {out / ensemble.RESULTS_FILE}; "
+              "run the same command again to finish", file=sys.stderr)
+        return 130
+    bar.close()
+    written = ensemble.write_summary(spec, report["rows"], out)
+    print(written["text"])
+    print(f"{report['done']} samples ({report['new']} new) in {report['path']}")
+    for f in written["files"]:
+        print(f"wrote {f}")
+    return 0
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mr-cosim",
@@ -185,6 +215,15 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", help="scenario file (default: the default benchmark)")
     p.add_argument("--fmus", type=Path, help="folder with prebuilt FMUs (default: build them)")
     p.set_defaults(func=cmd_ssp)
+
+    p = sub.add_parser("ensemble", help="Monte Carlo study on Dask: every strategy on sampled plants and motions")
+    p.add_argument("spec", help="ensemble spec (TOML), or a shipped one by name: default")
+    p.add_argument("--scheduler", help="address of a running Dask scheduler, e.g. tcp://host:8786 "
+                   "(default: a local cluster)")
+    p.add_argument("--workers", type=int, help="workers of the local cluster (default: one per core)")
+    p.add_argument("--out", help="output folder (default: results/ensemble_<name>); a rerun resumes")
+    p.add_argument("--fmus", type=Path, help="folder with prebuilt FMUs (default: build them)")
+    p.set_defaults(func=cmd_ensemble)
     return parser
 
 
