@@ -35,6 +35,11 @@ from xml.etree.ElementTree import Element, SubElement
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
+#: Model metadata of every FMU (modelDescription.xml); VERSION follows the package's version.
+AUTHOR = "mr-cosim developers"
+VERSION = "0.1.0"
+LICENSE = "MIT"
+
 # SI base-unit exponents of every unit our FMUs use (FMI 2.0 <BaseUnit> attributes).
 UNIT_BASE_EXPONENTS: dict[str, dict[str, int]] = {
     "1": {},

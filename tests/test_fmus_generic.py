@@ -184,3 +184,11 @@ def test_fixed_parameter_after_initialisation_is_ignored_and_logged(fmu_paths, n
             last = fmu.messages_text()[-1]
             assert last.startswith("[Error]") and param.name in last and "fixed parameter" in last
         assert run(fmu) == expected
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_model_version_is_the_package_version(fmu_paths, name):
+    from importlib.metadata import version
+
+    md = read_model_description(str(model_path(fmu_paths, name)))
+    assert md.version == version("mr-cosim")

@@ -202,11 +202,11 @@ def variable_table(n_stories: int) -> list:
 class MRController(Fmi2Slave):
     """Fully adaptive MR-damper controller (adaptive inverse + adaptive reference) and baselines."""
 
-    author = "mr-cosim developers"
+    author = fmi.AUTHOR
     description = ("Sampled MR-damper controller: passive, fully adaptive (adaptive inverse control of the "
                    "damper + adaptive reference control of floor 1) or clipped-optimal (H2/LQG); voltage output")
-    version = "0.1.0"
-    license = "MIT"
+    version = fmi.VERSION
+    license = fmi.LICENSE
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -111,11 +111,11 @@ def variable_table() -> list:
 class MRDamper(Fmi2Slave):
     """MR damper: modified LuGre (paper) or Spencer 1997 modified Bouc-Wen (true plant)."""
 
-    author = "mr-cosim developers"
+    author = fmi.AUTHOR
     description = ("MR damper: the paper's modified LuGre model (exact z update) or the Spencer et al. (1997) "
                    "modified Bouc-Wen model with its first-order voltage filter (sub-stepped RK4)")
-    version = "0.1.0"
-    license = "MIT"
+    version = fmi.VERSION
+    license = fmi.LICENSE
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

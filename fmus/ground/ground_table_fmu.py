@@ -36,11 +36,11 @@ def variable_table() -> list:
 class GroundTable(Fmi2Slave):
     """Ground-acceleration table player (linear interpolation, zero outside the record)."""
 
-    author = "mr-cosim developers"
+    author = fmi.AUTHOR
     description = ("Ground-acceleration table: a recorded accelerogram (resources/ground_motion.csv), linearly "
                    "interpolated at the communication points, scaled in amplitude and time")
-    version = "0.1.0"
-    license = "MIT"
+    version = fmi.VERSION
+    license = fmi.LICENSE
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -49,11 +49,11 @@ def variable_table(n_stories: int) -> list:
 class ShearFrame(Fmi2Slave):
     """N-story shear frame, exact zero-order-hold update (matrix exponential per step size)."""
 
-    author = "mr-cosim developers"
+    author = fmi.AUTHOR
     description = ("N-story shear frame (M x'' + C x' + K x = gamma f - M 1 xg''), damper between ground "
                    "and floor 1; exact discretisation for inputs held over the communication step")
-    version = "0.1.0"
-    license = "MIT"
+    version = fmi.VERSION
+    license = fmi.LICENSE
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
