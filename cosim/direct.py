@@ -133,8 +133,14 @@ class DirectUnit:
         self.freed = True
 
     # -- generic (slow-path) access, used for recording and for variables off the hot path ---
-    def _value_getter(self, name: str) -> Callable[[], float]:  # pragma: no cover - per adapter
-        raise NotImplementedError
+    def _value_getter(self, name: str) -> Callable[[], float]:
+        """Getter of one variable: the adapters handle their outputs, then call this for the
+        inputs and parameters, which every adapter stores the same way."""
+        self._check_names([name], ("input", "output", "parameter"), "read")
+        if name in self._inputs:
+            i = self._inputs.index(name)
+            return lambda: self._in[i]
+        return lambda: self._param_values[name]
 
     def _generic_reader(self, names: Sequence[str]) -> Callable[[], list]:
         fns = [self._value_getter(n) for n in names]
@@ -208,7 +214,6 @@ class DirectShearFrame(DirectUnit):
         return self._generic_reader(names)
 
     def _value_getter(self, name):
-        self._check_names([name], ("input", "output", "parameter"), "read")
         if name in self._out_index:
             j = self._out_index[name]
 
@@ -218,10 +223,7 @@ class DirectShearFrame(DirectUnit):
                 return self._out[j]
 
             return get
-        if name in self._inputs:
-            i = self._inputs.index(name)
-            return lambda: self._in[i]
-        return lambda: self._param_values[name]
+        return super()._value_getter(name)
 
     def writer(self, names: Sequence[str]) -> Callable[[Sequence[float]], None]:
         self._check_names(names, ("input",), "set")
@@ -329,13 +331,9 @@ class DirectMRDamper(DirectUnit):
         return self._generic_reader(names)
 
     def _value_getter(self, name):
-        self._check_names([name], ("input", "output", "parameter"), "read")
         if name in self._getters:
             return self._getters[name]
-        if name in self._inputs:
-            i = self._inputs.index(name)
-            return lambda: self._in[i]
-        return lambda: self._param_values[name]
+        return super()._value_getter(name)
 
     def writer(self, names: Sequence[str]) -> Callable[[Sequence[float]], None]:
         self._check_names(names, ("input",), "set")
@@ -460,7 +458,6 @@ class DirectMRController(DirectUnit):
         return self._generic_reader(names)
 
     def _value_getter(self, name):
-        self._check_names([name], ("input", "output", "parameter"), "read")
         if name in self._diag_index:
             j = self._diag_index[name]
 
@@ -470,10 +467,7 @@ class DirectMRController(DirectUnit):
                 return self._diag[j]
 
             return get
-        if name in self._inputs:
-            i = self._inputs.index(name)
-            return lambda: self._in[i]
-        return lambda: self._param_values[name]
+        return super()._value_getter(name)
 
     def writer(self, names: Sequence[str]) -> Callable[[Sequence[float]], None]:
         self._check_names(names, ("input",), "set")
