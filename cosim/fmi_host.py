@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import shutil
 import tempfile
-from ctypes import byref
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Sequence
@@ -101,12 +100,11 @@ class FmuInstance:
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy  # formats the FMU's printf-style messages
-
-            addLoggerProxy(byref(self._callbacks))
-        except Exception:  # pragma: no cover - fmpy without the proxy library
-            pass
+        # No fmpy.logging.addLoggerProxy here: its native proxy keeps ONE logger for the whole
+        # process (the one added last), so every instance's messages went to the instance
+        # created last, and a message after that instance was freed called a dead callback (a
+        # crash). Our FMUs pass each message as a printf format without arguments (a literal
+        # '%' written '%%'), which _on_log undoes; no formatting proxy is needed.
         self.fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self.unzip_dir,
                              modelIdentifier=self.model_description.coSimulation.modelIdentifier,
                              instanceName=instance_name)
@@ -118,8 +116,8 @@ class FmuInstance:
 
     # -- logging -------------------------------------------------------------------------------
     def _on_log(self, component, instance_name, status, category, message):
-        self.messages.append(LogMessage(int(status), (category or b"").decode("utf-8", "replace"),
-                                        (message or b"").decode("utf-8", "replace")))
+        text = (message or b"").decode("utf-8", "replace").replace("%%", "%")
+        self.messages.append(LogMessage(int(status), (category or b"").decode("utf-8", "replace"), text))
 
     def messages_text(self) -> list[str]:
         return [str(m) for m in self.messages]

@@ -79,6 +79,9 @@ DEFAULT_STEP_S = 1e-3
 PROGRESS_EVERY_STEPS = 1000
 #: Instances of these models are the sampled controllers of the Gauss-Seidel order by default.
 SAMPLED_MODELS = ("MRController",)
+#: Builds of one model with the same interface: an FMU of the key's model may stand in for the
+#: value's (MRControllerNative.fmu is MRController compiled from C, cosim/native.py).
+INTERCHANGEABLE_MODELS = {"MRControllerNative": "MRController"}
 
 _SNAP = 1e-9  # steps: a duration within this of a whole number of steps counts as that number
 
@@ -310,10 +313,9 @@ class FmuUnit:
         self.path = Path(path)
         self.name = name
         self.inst = FmuInstance(path, name, logging_on=logging_on)
-        # pythonfmu 0.7.0 delivers the log messages of every pythonfmu FMU in the process to
-        # the logger of the instance created last (checked: a discard of the first instance
-        # arrives at the third's callback). Each message is therefore also appended, in
-        # arrival order, to a log shared by the units of a run; errors quote its latest lines.
+        # Each message is also appended, in arrival order, to a log shared by the units of a
+        # run; errors quote its latest lines (what led up to a failure may have been logged by
+        # another unit).
         self.shared_log = shared_log if shared_log is not None else []
         self.inst.messages = _TeeList(self.shared_log)
         md = self.inst.model_description
@@ -866,7 +868,7 @@ class CoSimulation:
                 unit = make_direct_unit(model, name, self.n_stories, clock)
             units[name] = unit
             self.last_units.append(unit)
-            if unit.model != model:
+            if INTERCHANGEABLE_MODELS.get(unit.model, unit.model) != model:
                 raise ValueError(f"{name}: {self.fmu_paths.get(model)} holds model {unit.model!r}, not {model!r}")
         return units
 
