@@ -108,7 +108,8 @@ def build_fmu(model_name: str, out_dir: Path | str = DEFAULT_OUT_DIR, n_stories:
     with tempfile.TemporaryDirectory(prefix=f"mrcosim_{model_name}_") as tmp:
         stage = Path(tmp)
         lib = stage / lib_name
-        shutil.copytree(FMUS_DIR, lib, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*_fmu.py", "*.md"))
+        shutil.copytree(FMUS_DIR, lib, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*_fmu.py", "*.md",
+                                                                  "controller_native"))
         staged_script = stage / src.script
         staged_script.write_text(_FMUS_IMPORT.sub(rf"\1\2 {lib_name}\3", script.read_text(encoding="utf-8")),
                                  encoding="utf-8")

@@ -29,6 +29,16 @@ def cmd_build(args) -> int:
     for name in models:
         path = fmu_build.build_fmu(name, out, args.stories)
         print(f"  {path}")
+    if args.native:
+        from . import native
+
+        print(f"building {native.MODEL_IDENTIFIER} (C99, {args.stories} stories) into {out}/")
+        try:
+            path = native.build_native_fmu(out, args.stories, win64=True if args.win64 else None)
+        except RuntimeError as exc:
+            print(f"mr-cosim build --native: {exc}", file=sys.stderr)
+            return 2
+        print(f"  {path}")
     return 0
 
 
@@ -83,7 +93,7 @@ def cmd_run(args) -> int:
     s = _load_scenario(args.scenario)
     out = Path(args.out) if args.out else DEFAULT_RESULTS / s.name
     motion = experiments.sc.ground_motion(s)  # a bad record fails here, before anything is written
-    with experiments.fmu_folder(s.structure.stories, args.fmus) as paths:
+    with experiments.fmu_folder(s.structure.stories, args.fmus, args.native_controller) as paths:
         steps = int(round(experiments.duration_of(s, motion) / s.simulation.step_s))
         result, resp = experiments.run_scenario(s, paths, progress_bars(s.name, steps))
     out.mkdir(parents=True, exist_ok=True)
@@ -108,7 +118,7 @@ def cmd_compare(args) -> int:
 
     s = _load_scenario(args.scenario)
     out = Path(args.out) if args.out else DEFAULT_RESULTS / "compare"
-    with experiments.fmu_folder(s.structure.stories, args.fmus) as paths:
+    with experiments.fmu_folder(s.structure.stories, args.fmus, args.native_controller) as paths:
         report = experiments.compare(s, out, paths, progress=progress_bars)
     print(report["table"])
     print("\nJ1-J6, J11-J14: Ohtori et al. (2004) criteria, normalised by the uncontrolled run of the same motion")
@@ -181,10 +191,14 @@ def make_parser() -> argparse.ArgumentParser:
         description="Adaptive semi-active MR-damper control as FMI 2.0 co-simulation FMUs.")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("build", help="build the FMUs (MRDamper, MRController, ShearFrame)")
+    p = sub.add_parser("build", help="build the FMUs (MRDamper, MRController, ShearFrame, GroundTable; --native: MRControllerNative)")
     p.add_argument("--out", default=str(fmu_build.DEFAULT_OUT_DIR), help="output folder (default: %(default)s)")
     p.add_argument("--stories", type=_positive_stories, default=3,
                    help="number of stories of the structure and the controller (default: %(default)s)")
+    p.add_argument("--native", action="store_true",
+                   help="also build MRControllerNative.fmu: the controller compiled from C, runs without "
+                        "Python (needs a C compiler; adds a win64 binary if x86_64-w64-mingw32-gcc is installed)")
+    p.add_argument("--win64", action="store_true", help="with --native: require the win64 binary")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("validate", help="validate every .fmu in a folder with fmpy; non-zero exit on any problem")
@@ -196,12 +210,16 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", nargs="?", help="scenario file (default: the default benchmark)")
     p.add_argument("--out", help="output folder (default: results/<scenario name>)")
     p.add_argument("--fmus", type=Path, help="folder with prebuilt FMUs (default: build them)")
+    p.add_argument("--native-controller", action="store_true",
+                   help="run the controller from MRControllerNative.fmu (the C build) instead of MRController.fmu")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("compare", help="every strategy on El Centro and on random ground motion (paper Fig 5)")
     p.add_argument("scenario", nargs="?", help="base scenario (default: the default benchmark)")
     p.add_argument("--out", help="output folder (default: results/compare)")
     p.add_argument("--fmus", type=Path, help="folder with prebuilt FMUs (default: build them)")
+    p.add_argument("--native-controller", action="store_true",
+                   help="run the controller from MRControllerNative.fmu (the C build) instead of MRController.fmu")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("hysteresis", help="damper force-velocity loops at constant voltages, plant vs identified model (paper Fig 3)")

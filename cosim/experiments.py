@@ -44,17 +44,27 @@ RANDOM_MOTION = {"source": "band-limited", "duration_s": 10.0, "dt_s": 1e-3, "f_
 
 
 @contextmanager
-def fmu_folder(n_stories: int, fmu_dir: Optional[Path] = None):
-    """The FMUs to run: ``fmu_dir`` if given, else freshly built into a temporary folder."""
-    if fmu_dir is not None:
-        paths = {p.stem: p for p in Path(fmu_dir).glob("*.fmu")}
-        missing = [m for m in fmu_build.FMU_SOURCES if m not in paths]
-        if missing:
-            raise ValueError(f"--fmus {fmu_dir}: missing {', '.join(m + '.fmu' for m in missing)}")
-        yield paths
-        return
+def fmu_folder(n_stories: int, fmu_dir: Optional[Path] = None, native_controller: bool = False):
+    """The FMUs to run: ``fmu_dir`` if given, else freshly built into a temporary folder.
+
+    ``native_controller``: run the controller from ``MRControllerNative.fmu`` (the C build, same
+    interface) instead of ``MRController.fmu``: taken from ``fmu_dir`` if it is there, else built.
+    """
     with tempfile.TemporaryDirectory(prefix="mrcosim_fmus_") as tmp:
-        yield {p.stem: p for p in fmu_build.build_all(tmp, n_stories=n_stories)}
+        if fmu_dir is not None:
+            paths = {p.stem: p for p in Path(fmu_dir).glob("*.fmu")}
+            missing = [m for m in fmu_build.FMU_SOURCES if m not in paths]
+            if missing:
+                raise ValueError(f"--fmus {fmu_dir}: missing {', '.join(m + '.fmu' for m in missing)}")
+        else:
+            paths = {p.stem: p for p in fmu_build.build_all(tmp, n_stories=n_stories)}
+        if native_controller:
+            from . import native
+
+            if native.MODEL_IDENTIFIER not in paths:
+                paths[native.MODEL_IDENTIFIER] = native.build_native_fmu(tmp, n_stories)
+            paths["MRController"] = paths[native.MODEL_IDENTIFIER]
+        yield paths
 
 
 def instances(s: sc.Scenario) -> dict:

@@ -48,7 +48,7 @@ from xml.etree import ElementTree as ET
 
 from fmus.ground import ground_table as gt
 
-from .master import GROUND, Connection
+from .master import GROUND, INTERCHANGEABLE_MODELS, Connection
 
 __all__ = [
     "NAMESPACES",
@@ -366,7 +366,7 @@ def write_ssp(path, fmu_dir_or_paths: FmuPaths, connections: Sequence[Connection
         ifaces = {}
         for inst in instances:
             iface = read_fmu_interface(paths[model_of[inst]])
-            if iface.model_name != model_of[inst]:
+            if INTERCHANGEABLE_MODELS.get(iface.model_name, iface.model_name) != model_of[inst]:
                 raise ValueError(f"{inst}: {paths[model_of[inst]]} holds model {iface.model_name!r}, "
                                  f"not {model_of[inst]!r}")
             ifaces[inst] = iface

@@ -4,8 +4,10 @@ Every case is derived from the model description, so a new parameter or input is
 automatically:
 
 * every parameter, set out of its declared range (below ``min``, above ``max``; Real also NaN,
-  +Inf, -Inf): the first fmi2DoStep returns fmi2Discard with a message naming the parameter,
-  the value and the rule, and the instance is then freed without trouble;
+  +Inf, -Inf): a message naming the parameter, the value and the rule, and the instance is then
+  freed without trouble. The C build (MRControllerNative) refuses at
+  fmi2ExitInitializationMode with fmi2Error, as FMI 2.0 asks; the pythonfmu builds cannot
+  return an error there, so their first fmi2DoStep returns fmi2Discard;
 * every input, absurdly large finite values: accepted with finite outputs, or rejected with
   fmi2Discard and a message naming the input; never a non-finite output, never a crash;
 * calls out of the FMI sequence: fmi2DoStep before initialisation, fmi2Reset and a rerun,
@@ -27,7 +29,11 @@ from fmus.damper import mr_damper_fmu
 from fmus.ground import ground_table_fmu
 from fmus.structure import shear_frame_fmu
 
-MODELS = ["MRDamper", "ShearFrame", "MRController", "GroundTable"]
+MODELS = ["MRDamper", "ShearFrame", "MRController", "GroundTable", "MRControllerNative"]
+#: FMUs written in C (issue 7): an invalid parameter is refused by fmi2ExitInitializationMode
+#: with fmi2Error, as FMI 2.0 asks; pythonfmu cannot return an error there, so its FMUs latch it
+#: and discard the first step instead
+NATIVE = {"MRControllerNative"}
 H = 1e-3
 DISCARD = 2
 ERROR = 3
@@ -41,6 +47,7 @@ TABLES = {
     "ShearFrame": lambda: shear_frame_fmu.variable_table(3),
     "MRController": lambda: mr_controller_fmu.variable_table(3),
     "GroundTable": ground_table_fmu.variable_table,
+    "MRControllerNative": lambda: mr_controller_fmu.variable_table(3),  # the same table
 }
 
 #: (FMU, kind of case, outcome) -> number of cases
@@ -48,10 +55,32 @@ SUMMARY: collections.Counter = collections.Counter()
 
 
 @pytest.fixture(scope="module")
-def unzipped(fmu_paths, tmp_path_factory):
+def all_paths(every_fmu_paths):
+    """Every FMU of the session, the native controller included."""
+    return every_fmu_paths
+
+
+def first_step(fmu, name, parameters):
+    """Set ``parameters`` in initialisation mode and take one step: ``(accepted, status, message)``.
+    The C build refuses invalid parameters at fmi2ExitInitializationMode (fmi2Error), the
+    pythonfmu builds at the first fmi2DoStep (fmi2Discard)."""
+    try:
+        fmu.setup(parameters=parameters)
+        fmu.do_step(0.0, H)
+    except FmuCallError as err:
+        return False, err.status, (err.messages[-1] if err.messages else "")
+    return True, None, ""
+
+
+def rejection_status(name):
+    return ERROR if name in NATIVE else DISCARD
+
+
+@pytest.fixture(scope="module")
+def unzipped(all_paths, tmp_path_factory):
     """Each FMU extracted once (instances share the folder: extraction is most of the cost)."""
     root = tmp_path_factory.mktemp("unzipped")
-    return {name: extract(str(path), unzipdir=str(root / name)) for name, path in fmu_paths.items()}
+    return {name: extract(str(path), unzipdir=str(root / name)) for name, path in all_paths.items()}
 
 
 def model_path(fmu_paths, name):
@@ -103,8 +132,8 @@ def run(fmu, md, outputs, steps):
 
 # -- 1. every parameter out of its declared range -----------------------------------------------
 @pytest.mark.parametrize("name", MODELS)
-def test_out_of_range_parameter_discards_first_step_and_frees(fmu_paths, unzipped, name):
-    path = model_path(fmu_paths, name)
+def test_out_of_range_parameter_discards_first_step_and_frees(all_paths, unzipped, name):
+    path = model_path(all_paths, name)
     md = read_model_description(str(path))
     params = variables(md, "parameter")
     assert params, f"{name} has no parameter"
@@ -112,30 +141,29 @@ def test_out_of_range_parameter_discards_first_step_and_frees(fmu_paths, unzippe
     for var in params:
         for label, bad in out_of_range_values(var):
             with FmuInstance(path, "dut", unzip_dir=unzipped[name]) as fmu:
-                fmu.setup(parameters={var.name: bad})  # pythonfmu: exit init cannot return an error
-                try:
-                    fmu.do_step(0.0, H)
-                except FmuCallError as err:
-                    text = err.messages[-1] if err.messages else ""
-                    value_txt = repr(bad) if var.type == "Real" else str(bad)
-                    ok = (err.status == DISCARD and f"{var.name} = {value_txt}" in text and "must be" in text)
-                    if not ok:
-                        failures.append(f"{var.name} {label} ({bad!r}): status {err.status}, message {text!r}")
-                    SUMMARY[name, "parameter out of range", "discard" if ok else "WRONG"] += 1
-                else:
+                accepted, status, text = first_step(fmu, name, {var.name: bad})
+                if accepted:
                     failures.append(f"{var.name} {label} ({bad!r}): step accepted")
                     SUMMARY[name, "parameter out of range", "ACCEPTED"] += 1
+                else:
+                    value_txt = repr(bad) if var.type == "Real" else str(bad)
+                    ok = (status == rejection_status(name) and f"{var.name} = {value_txt}" in text
+                          and "must be" in text)
+                    if not ok:
+                        failures.append(f"{var.name} {label} ({bad!r}): status {status}, message {text!r}")
+                    outcome = ("error" if name in NATIVE else "discard") if ok else "WRONG"
+                    SUMMARY[name, "parameter out of range", outcome] += 1
             # leaving the with-block terminated and freed the instance: reaching here is the check
     assert failures == []
 
 
 @pytest.mark.parametrize("name", MODELS)
-def test_declared_bounds_agree_with_the_physics_at_the_bound(fmu_paths, unzipped, name):
+def test_declared_bounds_agree_with_the_physics_at_the_bound(all_paths, unzipped, name):
     """At each declared bound itself: an inclusive bound (FMI 2.0 min/max) is accepted by the
     physics (the first step succeeds), an exclusive one ("> 0") is rejected. Checks that the
     table's ranges say what the physics modules' own validation says, and that the model
     description carries the table's min/max."""
-    path = model_path(fmu_paths, name)
+    path = model_path(all_paths, name)
     md_vars = {v.name: v for v in read_model_description(str(path)).modelVariables}
     failures = []
     for spec in TABLES[name]():
@@ -151,24 +179,19 @@ def test_declared_bounds_agree_with_the_physics_at_the_bound(fmu_paths, unzipped
                 continue
             value = int(bound) if spec.type == "Integer" else float(bound)
             with FmuInstance(path, "dut", unzip_dir=unzipped[name]) as fmu:
-                fmu.setup(parameters={spec.name: value})
-                try:
-                    fmu.do_step(0.0, H)
-                    accepted, text = True, ""
-                except FmuCallError as err:
-                    accepted, text = False, (err.messages[-1] if err.messages else "")
+                accepted, _, text = first_step(fmu, name, {spec.name: value})
             if accepted == exclusive:
                 failures.append(f"{spec.name} = {value!r} ({'exclusive' if exclusive else 'inclusive'} {attribute}): "
                                 f"{'accepted' if accepted else 'rejected: ' + text}")
-            outcome = "accepted" if accepted else "discard"
+            outcome = "accepted" if accepted else ("error" if name in NATIVE else "discard")
             SUMMARY[name, f"at {'exclusive' if exclusive else 'inclusive'} bound", outcome] += 1
     assert failures == []
 
 
 # -- 2. absurdly large finite inputs ---------------------------------------------------------------
 @pytest.mark.parametrize("name", MODELS)
-def test_huge_finite_inputs_accepted_finite_or_discarded_naming_the_input(fmu_paths, unzipped, name):
-    path = model_path(fmu_paths, name)
+def test_huge_finite_inputs_accepted_finite_or_discarded_naming_the_input(all_paths, unzipped, name):
+    path = model_path(all_paths, name)
     md = read_model_description(str(path))
     outputs = [v.name for v in variables(md, "output")]
     failures = []
@@ -198,23 +221,24 @@ def test_huge_finite_inputs_accepted_finite_or_discarded_naming_the_input(fmu_pa
 
 # -- 3. calls out of the FMI sequence --------------------------------------------------------------
 @pytest.mark.parametrize("name", MODELS)
-def test_do_step_before_initialisation_rejected_with_message(fmu_paths, unzipped, name):
+def test_do_step_before_initialisation_rejected_with_message(all_paths, unzipped, name):
     """fmi2DoStep straight after fmi2Instantiate is illegal (FMI 2.0 state machine): the
-    standard asks for fmi2Error; pythonfmu can only give fmi2Discard (do_step returns False)."""
-    path = model_path(fmu_paths, name)
+    standard asks for fmi2Error, which the C build returns; pythonfmu can only give
+    fmi2Discard (do_step returns False)."""
+    path = model_path(all_paths, name)
     with FmuInstance(path, "dut", unzip_dir=unzipped[name]) as fmu:
         with pytest.raises(FmuCallError) as err:
             fmu.do_step(0.0, H)
-        assert err.value.status in (DISCARD, ERROR)
+        assert err.value.status == rejection_status(name)
         assert "before initialisation" in err.value.messages[-1]
-    SUMMARY[name, "doStep before init", "discard"] += 1
+    SUMMARY[name, "doStep before init", "error" if name in NATIVE else "discard"] += 1
 
 
 @pytest.mark.parametrize("name", MODELS)
-def test_reset_then_rerun_is_bit_for_bit(fmu_paths, unzipped, name):
+def test_reset_then_rerun_is_bit_for_bit(all_paths, unzipped, name):
     """fmi2Reset returns the instance to the state after fmi2Instantiate (pythonfmu builds a new
     Python slave): a second run, with the same non-default parameter, equals the first (==)."""
-    path = model_path(fmu_paths, name)
+    path = model_path(all_paths, name)
     md = read_model_description(str(path))
     outputs = [v.name for v in variables(md, "output")]
     real_param = next(v for v in variables(md, "parameter") if v.type == "Real" and v.min is not None)
@@ -226,23 +250,34 @@ def test_reset_then_rerun_is_bit_for_bit(fmu_paths, unzipped, name):
             runs.append(run(fmu, md, outputs, 40))
             fmu.call("fmi2Reset", fmu.fmu.reset)
         # after the reset the parameter is back at its start value
+        if name in NATIVE:  # FMI 2.0: no fmi2GetReal in state "instantiated"
+            fmu.fmu.setupExperiment(startTime=0.0)
+            fmu.fmu.enterInitializationMode()
         assert fmu.get([real_param.name]) == [float(real_param.start)]
     assert runs[0] == runs[1]
     SUMMARY[name, "reset + rerun", "bit-for-bit"] += 1
 
 
 @pytest.mark.parametrize("name", MODELS)
-def test_terminate_and_free_after_discarded_step(fmu_paths, unzipped, name):
-    path = model_path(fmu_paths, name)
+def test_terminate_and_free_after_discarded_step(all_paths, unzipped, name):
+    path = model_path(all_paths, name)
     md = read_model_description(str(path))
     bad_param = next(v for v in variables(md, "parameter") if v.type == "Real")
     fmu = FmuInstance(path, "dut", unzip_dir=unzipped[name])
     try:
-        fmu.setup(parameters={bad_param.name: math.nan})
-        with pytest.raises(FmuCallError) as err:
-            fmu.do_step(0.0, H)
-        assert err.value.status == DISCARD
-        fmu.call("fmi2Terminate", fmu.fmu.terminate)  # raises unless fmi2OK
+        if name in NATIVE:  # refused at fmi2ExitInitializationMode: state "error", only free/reset
+            with pytest.raises(FmuCallError) as err:
+                fmu.setup(parameters={bad_param.name: math.nan})
+            assert err.value.status == ERROR
+            with pytest.raises(FmuCallError) as err:  # illegal in state "error"
+                fmu.call("fmi2Terminate", fmu.fmu.terminate)
+            assert err.value.status == ERROR and "illegal call sequence" in err.value.messages[-1]
+        else:
+            fmu.setup(parameters={bad_param.name: math.nan})
+            with pytest.raises(FmuCallError) as err:
+                fmu.do_step(0.0, H)
+            assert err.value.status == DISCARD
+            fmu.call("fmi2Terminate", fmu.fmu.terminate)  # raises unless fmi2OK
         fmu.fmu.terminate = lambda: None  # free() below must not terminate a second time
     finally:
         fmu.free()
@@ -251,10 +286,10 @@ def test_terminate_and_free_after_discarded_step(fmu_paths, unzipped, name):
 
 
 @pytest.mark.parametrize("name", MODELS)
-def test_reset_clears_a_latched_parameter_error(fmu_paths, unzipped, name):
+def test_reset_clears_a_latched_parameter_error(all_paths, unzipped, name):
     """After a step discarded for an invalid parameter, fmi2Reset and a valid setup give the
     same run as a fresh instance (==)."""
-    path = model_path(fmu_paths, name)
+    path = model_path(all_paths, name)
     md = read_model_description(str(path))
     outputs = [v.name for v in variables(md, "output")]
     bad_param = next(v for v in variables(md, "parameter") if v.type == "Real")
@@ -262,10 +297,8 @@ def test_reset_clears_a_latched_parameter_error(fmu_paths, unzipped, name):
         ref.setup()
         expected = run(ref, md, outputs, 5)
     with FmuInstance(path, "dut", unzip_dir=unzipped[name]) as fmu:
-        fmu.setup(parameters={bad_param.name: math.inf})
-        with pytest.raises(FmuCallError) as err:
-            fmu.do_step(0.0, H)
-        assert err.value.status == DISCARD and bad_param.name in err.value.messages[-1]
+        accepted, status, text = first_step(fmu, name, {bad_param.name: math.inf})
+        assert not accepted and status == rejection_status(name) and bad_param.name in text
         fmu.call("fmi2Reset", fmu.fmu.reset)
         fmu.setup()
         assert run(fmu, md, outputs, 5) == expected
@@ -273,17 +306,17 @@ def test_reset_clears_a_latched_parameter_error(fmu_paths, unzipped, name):
 
 
 # -- summary ---------------------------------------------------------------------------------------
-def test_summary_table(fmu_paths, capsys):
+def test_summary_table(all_paths, capsys):
     """Print the case counts; every parameter case generated from the model descriptions ran."""
     for name in MODELS:
-        if name in fmu_paths and any(k[0] == name and k[1] == "parameter out of range" for k in SUMMARY):
-            md = read_model_description(str(fmu_paths[name]))
+        if name in all_paths and any(k[0] == name and k[1] == "parameter out of range" for k in SUMMARY):
+            md = read_model_description(str(all_paths[name]))
             expected = sum(len(out_of_range_values(v)) for v in variables(md, "parameter"))
             ran = sum(n for k, n in SUMMARY.items() if k[0] == name and k[1] == "parameter out of range")
             assert ran == expected, name
     with capsys.disabled():
         print("\n\nBad-input cases per FMU and outcome (tests/test_bad_input.py)")
-        print(f"{'FMU':<14}{'case':<34}{'outcome':<16}{'count':>6}")
+        print(f"{'FMU':<20}{'case':<34}{'outcome':<16}{'count':>6}")
         for (fmu, kind, outcome), n in sorted(SUMMARY.items()):
-            print(f"{fmu:<14}{kind:<34}{outcome:<16}{n:>6}")
-        print(f"{'total':<64}{sum(SUMMARY.values()):>6}")
+            print(f"{fmu:<20}{kind:<34}{outcome:<16}{n:>6}")
+        print(f"{'total':<70}{sum(SUMMARY.values()):>6}")

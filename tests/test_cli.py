@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from cosim import cli
+from fmpy import read_model_description
+
+from cosim import cli, native
 
 
 def test_build_and_validate(tmp_path, capsys):
@@ -16,6 +18,34 @@ def test_build_and_validate(tmp_path, capsys):
                                                              "ShearFrame.fmu"]
     assert cli.main(["validate", str(tmp_path)]) == 0
     assert "0 problems" in capsys.readouterr().out
+
+
+def test_build_native_and_validate(tmp_path, capsys):
+    if native.c_compiler() is None:
+        pytest.skip("no C compiler")
+    assert cli.main(["build", "--out", str(tmp_path), "--native", "--stories", "4"]) == 0
+    assert (tmp_path / "MRControllerNative.fmu").is_file()
+    assert cli.main(["validate", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.count("0 problems") == 5
+    md = read_model_description(str(tmp_path / "MRControllerNative.fmu"))
+    assert [v.name for v in md.modelVariables if v.name.startswith("absolute_acceleration[")][-1] == \
+        "absolute_acceleration[4]"
+
+
+def test_run_with_the_native_controller_equals_the_python_one(tmp_path, fmu_dir, native_fmu, capsys):
+    scen = tmp_path / "short.toml"
+    scen.write_text("[simulation]\nduration_s = 0.6\n[controller]\nstrategy = 'adaptive'\n")
+    both = tmp_path / "fmus"
+    both.mkdir()
+    for p in list(fmu_dir.glob("*.fmu")) + [native_fmu]:
+        (both / p.name).write_bytes(p.read_bytes())
+    assert cli.main(["run", str(scen), "--out", str(tmp_path / "py"), "--fmus", str(both)]) == 0
+    assert cli.main(["run", str(scen), "--out", str(tmp_path / "c"), "--fmus", str(both), "--native-controller"]) == 0
+    py = (tmp_path / "py" / "short.csv").read_text()
+    c = (tmp_path / "c" / "short.csv").read_text()
+    assert py == c  # the adaptive law in C repeats the Python arithmetic: the same bits
+    info = json.loads((tmp_path / "c" / "short.json").read_text())
+    assert "MRControllerNative.fmu" in json.dumps(info)  # the run says which build it used
 
 
 def test_validate_missing_folder_fails(tmp_path, capsys):

@@ -215,7 +215,13 @@ def balanced_coordinate_scale(params: "dm.LuGreParams", v_max_V: float,
                 acc[i] += ph[i] * ph[i]
         z = dm.lugre_z_step(z, xd, a0, dt_s)
     rms = [math.sqrt(a / n) for a in acc]
-    f_ref = math.sqrt(sum((th[i] * rms[i]) ** 2 for i in range(5)) / 5.0)
+    # explicit products and a left-to-right sum, so that the C build (MRControllerNative)
+    # reproduces S to the last bit whatever the Python version's sum() does
+    total = 0.0
+    for i in range(5):
+        t = float(th[i]) * rms[i]
+        total += t * t
+    f_ref = math.sqrt(total / 5.0)
     return tuple(f_ref / r for r in rms)
 
 
@@ -876,7 +882,7 @@ class MRControllerLaw:
         self._delta = cfg.delta
         self._S = cfg.theta_M_scale()
         self._sens = cfg.a0_sensitivity
-        self._wmax = 2.0 / cfg.damper_lower_bounds[2] ** 2
+        self._wmax = 2.0 / (cfg.damper_lower_bounds[2] * cfg.damper_lower_bounds[2])
         self._lo, self._hi = cfg.theta_M_bounds()
         self._zmax = 1.0 / cfg.damper_lower_bounds[2]
         self._eq6 = cfg.eq6_active()
@@ -885,7 +891,7 @@ class MRControllerLaw:
         self._trace_max = cfg.gamma_trace_max()
         # reference controller constants
         self._a_ref = 2.0 * cfg.zeta * cfg.omega_rad_per_s
-        self._w2 = cfg.omega_rad_per_s ** 2
+        self._w2 = cfg.omega_rad_per_s * cfg.omega_rad_per_s
         self._kappa = cfg.kappa_N_s_per_m
         self._P = cfg.P_diag
         self._slo = cfg.structure_lower_bounds

@@ -1,0 +1,121 @@
+/* The MR-damper control law of MRControllerNative.fmu: a C99 port of
+ * fmus/controller/mr_controller_laws.py (ControllerConfig, MRControllerLaw).
+ *
+ * The two implementations are kept in step by tests/test_native_controller.py, which feeds
+ * both FMUs the same inputs and compares every output. The per-step arithmetic here follows the
+ * Python code operation for operation (same order of additions and multiplications, the same
+ * libm functions exp/expm1), so that on the same platform the adaptive strategy reproduces the
+ * Python build bit for bit; the clipped-optimal gains come from mrc_lqg.c (a second
+ * implementation of the Riccati design), which agrees with scipy's to 1e-13 of the largest
+ * gain at the default design (4e-12 at h = 0.1 ms, 4e-11 for 50 stories; tests/test_native_lqg.py).
+ *
+ * No dependency beyond the C standard library. No global state: one mrc_law per FMU instance.
+ */
+#ifndef MRC_LAW_H
+#define MRC_LAW_H
+
+#include <stddef.h>
+
+#define MRC_STRATEGY_PASSIVE 1
+#define MRC_STRATEGY_ADAPTIVE 2
+#define MRC_STRATEGY_CLIPPED_OPTIMAL 3
+
+/* Every setting of the law: the fields of ControllerConfig that the FMU exposes. */
+typedef struct {
+    int strategy;
+    int a0_sensitivity;               /* 0 or 1 */
+    double passive_voltage_V;
+    double v_max_V;
+    double zeta;
+    double omega_rad_per_s;
+    double kappa_N_s_per_m;
+    double lambda1;
+    double lambda2;
+    double mu;
+    double observer_gain_L;
+    double sigma_1_N_s_per_m;
+    double delta;
+    double lqg_accel_weight;
+    double lqg_force_weight;
+    double lqg_ground_accel_intensity;
+    double lqg_accel_noise_intensity;
+    double lqg_disp_noise_intensity;
+    double max_abs_displacement_m;
+    double max_abs_velocity_m_per_s;
+    double max_abs_accel_m_per_s2;
+    double max_abs_force_N;
+    double Gamma_diag[5];
+    double P_diag[5];
+    double damper_initial[5];         /* (sa, s0, a0, s2, sb) */
+    double damper_lower[5];
+    double damper_upper[5];
+    double structure_initial[5];      /* (k1+k2, -k2, c1+c2, -c2, m1) */
+    double structure_lower[5];
+    double structure_upper[5];
+    int n_stories;
+    const double *nominal_masses_kg;  /* n_stories values each, owned by the caller */
+    const double *nominal_stiffnesses_N_per_m;
+    const double *nominal_damping_N_s_per_m;
+} mrc_config;
+
+/* The evolving state (what fmi2GetFMUstate saves besides the variables). */
+typedef struct {
+    double v_prev, z, w;
+    double th[5];
+    double gam[5][5];
+    double gdiag[5];
+    double q;
+    double ths[5];
+    double command_force_N, estimated_force_N, identification_error_N, z_hat_m, xi_m_per_s,
+        voltage_V;
+    long saturation_count;
+    double dt;                        /* step of the per-dt cache; 0 = none yet */
+    double E_ref, G_ref;
+} mrc_state;
+
+typedef struct {
+    mrc_config cfg;
+    int n;                            /* n_stories */
+    /* constants (MRControllerLaw.__init__) */
+    double vmax, v_passive, s1, inv_s1, L, mu, delta, S[5], wmax, lo[5], hi[5], zmax;
+    int eq6, sens, strategy;
+    double l1, l2, trace_max, a_ref, w2, kappa, P[5], slo[5], shi[5];
+    double xr, vr, ar, fr;
+    /* clipped-optimal: fused Kalman/LQR matrix for the step G_dt (rows 1 + 2n, cols 3n + 2) */
+    double *G;                        /* NULL unless clipped-optimal */
+    double G_dt;                      /* step it was computed for; 0 = none */
+    double *xhat;                     /* 2n, part of the state */
+    double *wvec;                     /* work: 3n + 2 */
+    mrc_state st;
+} mrc_law;
+
+/* Check the configuration (every rule of ControllerConfig.__post_init__ that a single
+ * parameter's declared range cannot say) and build the law. Returns 0, or nonzero with a
+ * message "<name> = <value>: must be <rule>" in msg. The law owns heap memory: mrc_law_free. */
+int mrc_law_init(mrc_law *law, const mrc_config *cfg, char *msg, size_t msg_len);
+void mrc_law_free(mrc_law *law);
+/* Back to the state after mrc_law_init (fmi2Reset keeps nothing; used by tests). */
+void mrc_law_reset_state(mrc_law *law);
+
+/* validate_step_size: 0 if dt is admissible, else nonzero with the reason in msg. */
+int mrc_law_check_step(const mrc_law *law, double dt_s, char *msg, size_t msg_len);
+
+/* One sample (MRControllerLaw.step): returns 0, or nonzero with a message (the step size was
+ * rejected, or the Kalman design at a new step size failed) and the state unchanged.
+ * accel: n_stories absolute floor accelerations. Inputs must be finite (the FMU checks). */
+int mrc_law_step(mrc_law *law, double x1, double x2, double xd, double x2d, double xg, double f,
+                 const double *accel, double dt_s, char *msg, size_t msg_len);
+
+/* Physical damper estimates (sa, s0, a0, s2, sb) of the current theta_M. */
+void mrc_law_damper_estimates(const mrc_law *law, double out[5]);
+
+/* Number of doubles of the serialised law state and the copy in/out (for FMU states). */
+size_t mrc_law_state_size(const mrc_law *law);
+void mrc_law_state_save(const mrc_law *law, double *out);
+void mrc_law_state_load(mrc_law *law, const double *in);
+
+/* Shortest decimal text that reads back as x, as Python's repr(float) writes it ("1.0",
+ * "1e-05", "inf", "nan"), so that messages match the Python build's word for word. */
+void mrc_repr(double x, char *buf, size_t len);
+
+#endif
