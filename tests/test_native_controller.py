@@ -460,6 +460,14 @@ def test_serialized_state_restores_bit_for_bit_in_another_instance(native_fmu, s
         assert steps(b, range(200, 260)) == expected
         with pytest.raises(Exception):
             b.fmu.deSerializeFMUstate(blob[:-8])  # wrong size: refused, not read past the end
+        bad = bytearray(blob)
+        bad[8:12] = (12345).to_bytes(4, "little")  # the machine-state field after the 8-byte tag
+        corrupted = b.fmu.deSerializeFMUstate(bytes(bad))
+        with pytest.raises(Exception):
+            b.fmu.setFMUstate(corrupted)
+        b.fmu.freeFMUstate(corrupted)
+        assert "corrupted" in b.messages[-1].message
+        b.do_step(260 * H, H)  # the instance is as it was: it goes on
 
 
 def test_interleaved_instances_are_independent(native_fmu):

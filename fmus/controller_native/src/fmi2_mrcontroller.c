@@ -561,14 +561,20 @@ static int parameters_equal(const Instance *s, const FmuState *st) {
 static fmi2Status load_state(Instance *s, const FmuState *st, const char *fn) {
     if (memcmp(st->magic, STATE_MAGIC, 8) != 0)
         return error(s, "%s: not an FMU state of %s", fn, MRC_MODEL_IDENTIFIER);
+    if (!(st->machine & ANY_LIVE) || (st->machine & (st->machine - 1)) != 0
+        || (st->law_ready != 0 && st->law_ready != 1)
+        || (st->law_ready && !(st->machine & (ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED | ST_ERROR))))
+        return error(s, "%s: the state is corrupted (machine state %d, controller flag %d)", fn,
+                     st->machine, st->law_ready);
     if (st->law_ready && !(s->law_ready && parameters_equal(s, st))) {
         /* the state was saved with other parameters (or before a reset): rebuild the law */
         Instance tmp = *s;
         memcpy(s->r, st->r, sizeof s->r);
         memcpy(s->iv, st->iv, sizeof s->iv);
-        if (build_law(s)) {
+        if (build_law(s)) { /* the old controller is gone too: only reset or free from here */
             memcpy(s->r, tmp.r, sizeof s->r);
             memcpy(s->iv, tmp.iv, sizeof s->iv);
+            s->machine = ST_ERROR;
             return error(s, "%s: cannot rebuild the controller of the saved state: %s", fn, s->msg);
         }
     } else if (!st->law_ready && s->law_ready) {

@@ -479,7 +479,6 @@ int mrc_law_step(mrc_law *law, double x1, double x2, double xd, double x2d, doub
     const int n = law->n;
     double z, fhat, eps, L_eps, q, xi, ph5, fc, v, *ths = s->ths, *th = s->th;
     int i;
-    long sat0 = s->saturation_count;
     /* the step size first, so that a rejected step changes nothing */
     if (h != s->dt || (law->G && law->G_dt != h)) {
         if (set_dt(law, h, msg, len)) return 1;
@@ -502,7 +501,6 @@ int mrc_law_step(mrc_law *law, double x1, double x2, double xd, double x2d, doub
             if (!(-ar <= a && a <= ar)) (void)sat(law, a, ar);
         }
     }
-    (void)sat0;
 
     /* identification error at t_k with v_k-1 (MRControllerLaw._id_error) */
     z = s->z;
