@@ -38,6 +38,7 @@ VARIANTS = {
                      ("clipped-optimal", {"strategy": 3})],
     "MRDamper": [("Bouc-Wen", {"model": 2}), ("LuGre", {"model": 1})],
 }
+VARIANTS["MRControllerNative"] = VARIANTS["MRController"]  # in --fmus DIR if built with --native
 
 
 def bench(path, steps, repeats, parameters=None, h=1e-3):

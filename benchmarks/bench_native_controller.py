@@ -9,7 +9,8 @@ Usage: python benchmarks/bench_native_controller.py [--steps N] [--repeats R] [-
 2. The default scenario (El Centro compressed 5x, Bouc-Wen damper, 1 ms, Gauss-Seidel) in our
    master with either controller, alternating run by run; printed: the median wall time per
    run, the real-time factor and the median per-pair speed-up (Python controller time / native
-   controller time, each pair measured back to back under the same machine load).
+   controller time, each pair measured back to back under the same machine load), and the FMU
+   path with the C controller over the direct backend (all physics in-process, no FMI).
 """
 
 import argparse
@@ -31,12 +32,12 @@ from cosim.master import CoSimulation  # noqa: E402
 STRATEGIES = (("passive", 1), ("adaptive", 2), ("clipped-optimal", 3))
 
 
-def closed_loop(s, paths, strategy):
+def closed_loop(s, paths, strategy, backend="fmu"):
     motion = sc.ground_motion(s)
     params = sc.fmu_parameters(s)
     params["controller"] = {**params.get("controller", {}), "strategy": strategy}
     sim = CoSimulation(experiments.instances(s), ground=motion, parameters=params, fmu_paths=paths, n_stories=3,
-                       step_size_s=s.simulation.step_s, order=s.simulation.order)
+                       step_size_s=s.simulation.step_s, order=s.simulation.order, backend=backend)
     t0 = time.perf_counter()
     sim.run(motion.duration_s, record=None)
     return time.perf_counter() - t0, motion.duration_s
@@ -73,23 +74,27 @@ def main():
 
         print("\n2. Closed loop, default scenario, FMU backend, recording every output")
         s = sc.Scenario(name="default")
-        print(f"{'strategy':<17}{'Python ctl [s]':>15}{'C ctl [s]':>11}{'RTF Python':>12}{'RTF C':>7}{'speed-up':>10}")
+        print(f"{'strategy':<17}{'Python ctl [s]':>15}{'C ctl [s]':>11}{'RTF Python':>12}{'RTF C':>7}{'speed-up':>10}"
+              f"{'C/direct':>10}")
         for label, code in STRATEGIES:
             paths_py = {p.stem: p for p in folder.glob("*.fmu")}
             paths_c = {**paths_py, "MRController": c}
             closed_loop(s, paths_py, code)  # warm-up
             closed_loop(s, paths_c, code)
-            tp, tc, ratios = [], [], []
+            tp, tc, ratios, direct = [], [], [], []
             for _ in range(args.repeats):
                 a, dur = closed_loop(s, paths_py, code)
                 b, _ = closed_loop(s, paths_c, code)
+                d, _ = closed_loop(s, paths_py, code, backend="direct")
                 tp.append(a)
                 tc.append(b)
                 ratios.append(a / b)
+                direct.append(b / d)
             mp, mc = statistics.median(tp), statistics.median(tc)
             print(f"{label:<17}{mp:>15.3f}{mc:>11.3f}{dur / mp:>12.1f}{dur / mc:>7.1f}{statistics.median(ratios):>10.2f}"
-                  f"   (per pair {min(ratios):.2f}-{max(ratios):.2f})")
-        print(f"(simulated {dur:.2f} s per run; speed-up = median over pairs of Python time / C time)")
+                  f"{statistics.median(direct):>10.2f}   (speed-up per pair {min(ratios):.2f}-{max(ratios):.2f})")
+        print(f"(simulated {dur:.2f} s per run; speed-up = median over pairs of Python time / C time; C/direct = "
+              "the FMU path with the C controller over the direct backend, issue 4's ratio)")
 
 
 if __name__ == "__main__":
