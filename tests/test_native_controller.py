@@ -256,17 +256,18 @@ def test_source_only_copy_compiles_with_fmpy_and_runs_the_same(native_fmu, tmp_p
     monkeypatch.setenv("PATH", os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]))
     if shutil.which("cmake") is None:
         pytest.skip("fmpy compile needs cmake (pip install '.[test]' installs it)")
-    from fmpy.build import build_platform_binary
-
     src_only = tmp_path / "src_only.fmu"
     with zipfile.ZipFile(native_fmu) as zin, zipfile.ZipFile(src_only, "w") as zout:
         for item in zin.infolist():
             if not item.filename.startswith("binaries/"):
                 zout.writestr(item, zin.read(item.filename))
+    # the command itself, with every compiler warning on and warnings as errors
+    run = subprocess.run([sys.executable, "-m", "fmpy.cli", "compile", "--all-warnings", "--warning-as-error",
+                          str(src_only)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    with zipfile.ZipFile(src_only) as zf:
+        assert f"binaries/linux64/{native.MODEL_IDENTIFIER}.so" in zf.namelist()
     unzipped = Path(extract(str(src_only), unzipdir=str(tmp_path / "unzipped")))
-    (tmp_path / "build").mkdir()
-    build_platform_binary(unzipped, build_dir=tmp_path / "build")  # what `fmpy compile` runs
-    assert (unzipped / "binaries" / "linux64" / f"{native.MODEL_IDENTIFIER}.so").is_file()
     inputs = random_inputs(600, seed=11)
     _, compiled = replay(unzipped, inputs, {"strategy": 2})
     _, shipped = replay(native_fmu, inputs, {"strategy": 2})
