@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 
 from cosim import master, native, ssp
 from cosim import scenario as sc
@@ -459,13 +460,15 @@ def test_serialized_state_restores_bit_for_bit_in_another_instance(native_fmu, s
         b.fmu.freeFMUstate(restored)
         assert b.get(["reference.kappa"]) == [250.0]
         assert steps(b, range(200, 260)) == expected
-        with pytest.raises(Exception):
+        with pytest.raises(FMICallException) as err:
             b.fmu.deSerializeFMUstate(blob[:-8])  # wrong size: refused, not read past the end
+        assert err.value.status == 3 and "size" in b.messages[-1].message
         bad = bytearray(blob)
         bad[8:12] = (12345).to_bytes(4, "little")  # the machine-state field after the 8-byte tag
         corrupted = b.fmu.deSerializeFMUstate(bytes(bad))
-        with pytest.raises(Exception):
+        with pytest.raises(FMICallException) as err:
             b.fmu.setFMUstate(corrupted)
+        assert err.value.status == 3
         b.fmu.freeFMUstate(corrupted)
         assert "corrupted" in b.messages[-1].message
         b.do_step(260 * H, H)  # the instance is as it was: it goes on
