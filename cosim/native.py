@@ -265,9 +265,11 @@ def write_sources(dest: Path, n_stories: int) -> list[Path]:
 
 
 def compile_shared_library(sources_dir: Path, out: Path, compiler: Optional[str] = None,
-                           extra_flags: Sequence[str] = ()) -> Path:
+                           extra_flags: Sequence[str] = (), warnings_as_errors: bool = False) -> Path:
     """Compile the FMU's sources into one shared library ``out``; raise RuntimeError with the
-    compiler's messages if it fails."""
+    compiler's messages if it fails (or, with ``warnings_as_errors``, if it warns: the sources
+    are warning-free with gcc 12 at -Wall -Wextra -pedantic, tested; another compiler's
+    warnings are passed on as a Python warning)."""
     cc = compiler or c_compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (set CC or install gcc): MRControllerNative.fmu "
@@ -284,8 +286,12 @@ def compile_shared_library(sources_dir: Path, out: Path, compiler: Optional[str]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"compiling {out.name} failed ({' '.join(cmd)}):\n{proc.stderr}")
-    if proc.stderr.strip():  # the sources are warning-free: a warning is a defect worth seeing
-        raise RuntimeError(f"compiling {out.name} gave warnings:\n{proc.stderr}")
+    if proc.stderr.strip():
+        if warnings_as_errors:
+            raise RuntimeError(f"compiling {out.name} gave warnings:\n{proc.stderr}")
+        import warnings
+
+        warnings.warn(f"compiling {out.name}: {proc.stderr.strip()}", stacklevel=2)
     return out
 
 

@@ -32,6 +32,15 @@ def test_build_native_and_validate(tmp_path, capsys):
         "absolute_acceleration[4]"
 
 
+def test_build_native_without_a_compiler_is_a_one_line_error(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(native, "c_compiler", lambda: None)
+    monkeypatch.setattr(cli.fmu_build, "available_models", lambda: [])  # the native part only
+    assert cli.main(["build", "--out", str(tmp_path), "--native"]) == 2
+    err = capsys.readouterr().err
+    assert "no C compiler found" in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.glob("*.fmu"))
+
+
 def test_run_with_the_native_controller_equals_the_python_one(tmp_path, fmu_dir, native_fmu, capsys):
     scen = tmp_path / "short.toml"
     scen.write_text("[simulation]\nduration_s = 0.6\n[controller]\nstrategy = 'adaptive'\n")

@@ -210,6 +210,17 @@ def test_closed_loop_through_the_master_is_the_same(fmu_paths, native_fmu, strat
 # ---------------------------------------------------------------------------------------------
 # the native FMU as FMUs are shipped and imported
 # ---------------------------------------------------------------------------------------------
+def test_sources_compile_without_warnings(tmp_path):
+    """-std=c99 -Wall -Wextra -pedantic (native.CFLAGS), warnings as errors, for Linux and, when
+    the cross compiler is installed, for win64."""
+    src = tmp_path / "sources"
+    native.write_sources(src, 3)
+    native.compile_shared_library(src, tmp_path / "linux.so", warnings_as_errors=True)
+    if shutil.which(native.MINGW_CC):
+        native.compile_shared_library(src, tmp_path / "win64.dll", shutil.which(native.MINGW_CC),
+                                      warnings_as_errors=True)
+
+
 def test_fmu_layout_and_model_description(native_fmu, fmu_paths):
     with zipfile.ZipFile(native_fmu) as zf:
         names = set(zf.namelist())
