@@ -23,24 +23,13 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from bench_cosim import one_run  # noqa: E402
 from bench_fmu_dostep import bench  # noqa: E402
 
-from cosim import build, experiments, native  # noqa: E402
+from cosim import build, native  # noqa: E402
 from cosim import scenario as sc  # noqa: E402
-from cosim.master import CoSimulation  # noqa: E402
 
 STRATEGIES = (("passive", 1), ("adaptive", 2), ("clipped-optimal", 3))
-
-
-def closed_loop(s, paths, strategy, backend="fmu"):
-    motion = sc.ground_motion(s)
-    params = sc.fmu_parameters(s)
-    params["controller"] = {**params.get("controller", {}), "strategy": strategy}
-    sim = CoSimulation(experiments.instances(s), ground=motion, parameters=params, fmu_paths=paths, n_stories=3,
-                       step_size_s=s.simulation.step_s, order=s.simulation.order, backend=backend)
-    t0 = time.perf_counter()
-    sim.run(motion.duration_s, record=None)
-    return time.perf_counter() - t0, motion.duration_s
 
 
 def main():
@@ -73,19 +62,20 @@ def main():
         print("(step = fmi2SetReal of the inputs + fmi2DoStep + fmi2GetReal of the outputs)")
 
         print("\n2. Closed loop, default scenario, FMU backend, recording every output")
-        s = sc.Scenario(name="default")
+        base = sc.Scenario(name="default")
         print(f"{'strategy':<17}{'Python ctl [s]':>15}{'C ctl [s]':>11}{'RTF Python':>12}{'RTF C':>7}{'speed-up':>10}"
               f"{'C/direct':>10}")
-        for label, code in STRATEGIES:
+        for label, _ in STRATEGIES:
+            s = base.replace(controller={"strategy": label})
             paths_py = {p.stem: p for p in folder.glob("*.fmu")}
             paths_c = {**paths_py, "MRController": c}
-            closed_loop(s, paths_py, code)  # warm-up
-            closed_loop(s, paths_c, code)
+            one_run(s, paths_py, "fmu", None)  # warm-up
+            one_run(s, paths_c, "fmu", None)
             tp, tc, ratios, direct = [], [], [], []
             for _ in range(args.repeats):
-                a, dur = closed_loop(s, paths_py, code)
-                b, _ = closed_loop(s, paths_c, code)
-                d, _ = closed_loop(s, paths_py, code, backend="direct")
+                a, dur = one_run(s, paths_py, "fmu", None)
+                b, _ = one_run(s, paths_c, "fmu", None)
+                d, _ = one_run(s, paths_py, "direct", None)
                 tp.append(a)
                 tc.append(b)
                 ratios.append(a / b)

@@ -75,24 +75,28 @@ typedef struct {
 } Instance;
 
 /* ---- logging ----------------------------------------------------------------------------- */
-static void vlog(Instance *c, fmi2Status status, int category, const char *fmt, va_list ap) {
-    char text[2048];
-    if (!c || !c->logger) return;
-    if (category == LOG_EVENTS ? !(c->logging_on && c->category_on[LOG_EVENTS])
-                               : !c->category_on[category])
-        return;
-    char escaped[4096];
+/* Format the message and pass it on. The message is a printf format for the host (FMI 2.0
+ * sec 2.1.5); hosts that read it through a foreign-function layer see no variadic arguments. So
+ * the text itself is the format, with every '%' escaped, and no arguments follow. */
+static void send_log(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, fmi2String name,
+                     fmi2Status status, const char *category, const char *fmt, va_list ap) {
+    char text[2048], escaped[4096];
     size_t i, o = 0;
     vsnprintf(text, sizeof text, fmt, ap);
-    /* The message is a printf format for the host (FMI 2.0 sec 2.1.5); hosts that read it
-     * through a foreign-function layer see no variadic arguments. So the text itself is the
-     * format, with every '%' escaped, and no arguments follow. */
     for (i = 0; text[i] && o + 2 < sizeof escaped; i++) {
         if (text[i] == '%') escaped[o++] = '%';
         escaped[o++] = text[i];
     }
     escaped[o] = '\0';
-    c->logger(c->env, c->name, status, LOG_NAMES[category], escaped);
+    logger(env, name, status, category, escaped);
+}
+
+static void vlog(Instance *c, fmi2Status status, int category, const char *fmt, va_list ap) {
+    if (!c || !c->logger) return;
+    if (category == LOG_EVENTS ? !(c->logging_on && c->category_on[LOG_EVENTS])
+                               : !c->category_on[category])
+        return;
+    send_log(c->logger, c->env, c->name, status, LOG_NAMES[category], fmt, ap);
 }
 
 static void log_msg(Instance *c, fmi2Status status, int category, const char *fmt, ...) {
@@ -105,18 +109,10 @@ static void log_msg(Instance *c, fmi2Status status, int category, const char *fm
 /* Logging before an instance exists (fmi2Instantiate): the same escaping as vlog. */
 static void early_log(const fmi2CallbackFunctions *f, fmi2String name, fmi2Status status,
                       const char *category, const char *fmt, ...) {
-    char text[2048], escaped[4096];
-    size_t i, o = 0;
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(text, sizeof text, fmt, ap);
+    send_log(f->logger, f->componentEnvironment, name ? name : "?", status, category, fmt, ap);
     va_end(ap);
-    for (i = 0; text[i] && o + 2 < sizeof escaped; i++) {
-        if (text[i] == '%') escaped[o++] = '%';
-        escaped[o++] = text[i];
-    }
-    escaped[o] = '\0';
-    f->logger(f->componentEnvironment, name ? name : "?", status, category, escaped);
 }
 
 static fmi2Status error(Instance *c, const char *fmt, ...) {
@@ -568,12 +564,15 @@ static fmi2Status load_state(Instance *s, const FmuState *st, const char *fn) {
                      st->machine, st->law_ready);
     if (st->law_ready && !(s->law_ready && parameters_equal(s, st))) {
         /* the state was saved with other parameters (or before a reset): rebuild the law */
-        Instance tmp = *s;
+        double r_before[MRC_NVARS];
+        int iv_before[MRC_NVARS];
+        memcpy(r_before, s->r, sizeof r_before);
+        memcpy(iv_before, s->iv, sizeof iv_before);
         memcpy(s->r, st->r, sizeof s->r);
         memcpy(s->iv, st->iv, sizeof s->iv);
         if (build_law(s)) { /* the old controller is gone too: only reset or free from here */
-            memcpy(s->r, tmp.r, sizeof s->r);
-            memcpy(s->iv, tmp.iv, sizeof s->iv);
+            memcpy(s->r, r_before, sizeof s->r);
+            memcpy(s->iv, iv_before, sizeof s->iv);
             s->machine = ST_ERROR;
             return error(s, "%s: cannot rebuild the controller of the saved state: %s", fn, s->msg);
         }

@@ -135,17 +135,18 @@ static void balanced_scale(const double phys[5], double s1, double v_max, double
     for (i = 0; i < 5; i++) S[i] = f_ref / rms[i];
 }
 
+static double max_gamma(const mrc_config *c) {
+    double g = c->Gamma_diag[0];
+    int i;
+    for (i = 1; i < 5; i++) if (c->Gamma_diag[i] > g) g = c->Gamma_diag[i];
+    return g;
+}
+
 /* step_size_limits: gradient and reference limits [s] */
 static void step_limits(const mrc_law *law, double *grad, double *ref) {
     const mrc_config *c = &law->cfg;
-    double lam = 0.0;
+    double lam = law->eq6 ? law->trace_max : max_gamma(c);
     int i;
-    if (law->eq6) {
-        lam = law->trace_max;
-    } else {
-        lam = c->Gamma_diag[0];
-        for (i = 1; i < 5; i++) if (c->Gamma_diag[i] > lam) lam = c->Gamma_diag[i];
-    }
     *grad = lam == 0.0 ? INFINITY : 2.0 / lam;
     if (law->eq6 && c->lambda2 > 0.5) {
         double l1 = c->lambda1, l2 = c->lambda2;
@@ -179,10 +180,7 @@ int mrc_law_check_step(const mrc_law *law, double h, char *msg, size_t len) {
             prod = h * law->trace_max;
             what = "dt_s * Gamma_trace_max";
         } else {
-            double g = law->cfg.Gamma_diag[0];
-            int i;
-            for (i = 1; i < 5; i++) if (law->cfg.Gamma_diag[i] > g) g = law->cfg.Gamma_diag[i];
-            prod = h * g;
+            prod = h * max_gamma(&law->cfg);
             what = "dt_s * max(Gamma_diag)";
         }
         mrc_repr(prod, a, sizeof a);
