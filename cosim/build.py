@@ -70,7 +70,8 @@ def package_hash() -> str:
     return digest.hexdigest()[:10]
 
 
-def _check_stories(n_stories) -> int:
+def check_stories(n_stories) -> int:
+    """``n_stories`` if it is an integer in 2..MAX_STORIES, else ValueError naming the rule."""
     if isinstance(n_stories, bool) or not isinstance(n_stories, int):
         raise ValueError(f"stories = {n_stories!r}: must be an integer")
     if not 2 <= n_stories <= MAX_STORIES:
@@ -101,7 +102,7 @@ def build_fmu(model_name: str, out_dir: Path | str = DEFAULT_OUT_DIR, n_stories:
     script = FMUS_DIR / src.folder / src.script
     if not script.is_file():
         raise ValueError(f"model = {model_name!r}: its script {src.folder}/{src.script} is not in this version")
-    _check_stories(n_stories)
+    check_stories(n_stories)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     lib_name = f"{model_name.lower()}_{package_hash()}"

@@ -17,7 +17,7 @@ def _positive_stories(text: str) -> int:
     except ValueError:
         raise argparse.ArgumentTypeError(f"--stories {text!r}: must be an integer") from None
     try:
-        return fmu_build._check_stories(value)
+        return fmu_build.check_stories(value)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 

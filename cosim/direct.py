@@ -101,6 +101,11 @@ class DirectUnit:
         self.messages.append(detail)
         return FmuCallError(self.name, function, time, status, self.messages[-3:])
 
+    def step_error(self, time: float, detail: str) -> FmuCallError:
+        """The error of a rejected step at ``time`` (``fmi2DoStep``, status Discard), with the
+        message ``detail`` logged, as this adapter's own stepper raises it."""
+        return self._error("fmi2DoStep", time, detail)
+
     def _check_names(self, names: Sequence[str], causalities: Sequence[str], what: str) -> None:
         for n in names:
             var = self.variables.get(n)
@@ -430,6 +435,17 @@ class DirectMRController(DirectUnit):
 
     def _build(self) -> None:
         self.law = self._law_mod.MRControllerLaw(self._config(), self.n_stories)
+
+    def checked_config(self):
+        """The controller's configuration from the parameters set, checked by
+        ``ControllerConfig`` (what :meth:`exit_initialization` checks before it builds the law),
+        without building the law; the same error as :meth:`exit_initialization` if a rule is
+        broken."""
+        try:
+            return self._config()
+        except ValueError as exc:
+            raise self._error("fmi2ExitInitializationMode", self._t0, f"parameter check failed: {exc}",
+                              _ERROR) from exc
 
     def _refresh_diag(self) -> None:
         c = self.law

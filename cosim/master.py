@@ -72,7 +72,7 @@ __all__ = [
 GROUND = "ground"
 GROUND_ACCELERATION = "ground.acceleration"
 ORDERS = ("gauss-seidel", "jacobi")
-BACKENDS = ("fmu", "direct")
+BACKENDS = ("fmu", "direct", "compiled")
 #: Default communication step [s] (DESIGN.md section 4).
 DEFAULT_STEP_S = 1e-3
 #: The progress callback is called every this many steps (and once at the end).
@@ -794,7 +794,7 @@ class CoSimulation:
         else:
             unknown = sorted({m for m in self.models.values() if m not in DIRECT_MODELS})
             if unknown:
-                raise ValueError(f"models {unknown}: the direct backend knows {sorted(DIRECT_MODELS)}")
+                raise ValueError(f"models {unknown}: the {backend} backend knows {sorted(DIRECT_MODELS)}")
         self.n_stories = self._resolve_stories(n_stories)
         if connections is None:
             connections = select_connections(
@@ -839,6 +839,15 @@ class CoSimulation:
         self._noise = {}
         self.ground = ground
         self.logging_on = logging_on
+        if backend == "compiled":
+            from . import compiled
+
+            compiled.check_system(self)
+            if not compiled.available(self.n_stories):
+                import warnings
+
+                warnings.warn(compiled.fallback_warning(), RuntimeWarning, stacklevel=2)
+                self.backend = "direct"
         #: the units of the last run (kept after it for inspection: ``.freed``, ``.messages``)
         self.last_units: list = []
 
@@ -984,6 +993,11 @@ class CoSimulation:
         started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
         units = OrderedDict()
         t_total = _time.perf_counter()
+        if self.backend == "compiled":
+            from . import compiled
+
+            names, data, wall, _ = compiled.run_system(self, duration_s, record, decimation, progress)
+            return self._result(names, data, n_steps, decimation, started, wall, _time.perf_counter() - t_total, {})
         try:
             units = self._make_units(clock)
             self._check_ports(units)
@@ -1016,6 +1030,10 @@ class CoSimulation:
         data = np.frombuffer(rows, dtype=float).reshape(-1, width) if width else np.zeros((n_rows, 0))
         perm = [layout.index(n) for n in names]
         data = np.ascontiguousarray(data[:, perm])
+        return self._result(names, data, n_steps, decimation, started, wall, total, units)
+
+    def _result(self, names, data, n_steps, decimation, started, wall, total, units) -> CoSimResult:
+        h = self.step_size_s
         steps = np.arange(0, n_steps + 1, decimation, dtype=np.int64)
         times = steps.astype(float) * h
         if data.shape[0] != steps.size:  # pragma: no cover - a bug, not a user error
@@ -1044,6 +1062,10 @@ class CoSimulation:
             "ground": _ground_info(self.ground),
             "platform": platform.platform(),
         }
+        if self.backend == "compiled":
+            from . import compiled
+
+            info["compiled_products"] = compiled.blas_source(self.n_stories)
         return CoSimResult(times, names, data, steps, info)
 
     # -- Gauss-Seidel ------------------------------------------------------------------------------

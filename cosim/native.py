@@ -302,9 +302,9 @@ def build_native_fmu(out_dir: Path | str = Path("build") / "fmus", n_stories: in
     ``win64``: True requires the mingw-w64 cross compiler, None adds the win64 binary when the
     compiler is installed, False never.
     """
-    from .build import _check_stories
+    from .build import check_stories
 
-    _check_stories(n_stories)
+    check_stories(n_stories)
     mingw = shutil.which(MINGW_CC)
     if win64 and mingw is None:
         raise RuntimeError(f"win64 = True needs {MINGW_CC} (Debian package gcc-mingw-w64-x86-64)")

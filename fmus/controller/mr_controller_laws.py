@@ -1017,6 +1017,18 @@ class MRControllerLaw:
         """Kalman estimate ``s_hat_k+1|k`` of the clipped-optimal strategy (zeros otherwise)."""
         return tuple(self._xhat)
 
+    def kalman_gain_matrix(self, dt_s: float):
+        """The clipped-optimal strategy's fused per-step matrix ``G`` for the step ``dt_s``
+        (``discretize_kalman(design, dt_s)["G"]``, the array :meth:`step` uses), or None for the
+        other strategies."""
+        if self._lqg is None:
+            return None
+        G = self._kf_cache.get(dt_s)
+        if G is None:
+            G = discretize_kalman(self._lqg, dt_s)["G"]
+            self._kf_cache[dt_s] = G
+        return G
+
     # ---- per-dt cache --------------------------------------------------------------------
     def _set_dt(self, h: float) -> None:
         validate_step_size(self.config, h)
@@ -1024,11 +1036,7 @@ class MRControllerLaw:
         self._E_ref = math.exp(-a * h)
         self._G_ref = -math.expm1(-a * h) / a
         if self._lqg is not None:
-            G = self._kf_cache.get(h)
-            if G is None:
-                G = discretize_kalman(self._lqg, h)["G"]
-                self._kf_cache[h] = G
-            self._G_kf = G
+            self._G_kf = self.kalman_gain_matrix(h)
         self._dt = h
 
     # ---- input conditioning --------------------------------------------------------------

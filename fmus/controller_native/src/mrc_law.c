@@ -301,13 +301,16 @@ int mrc_law_init(mrc_law *law, const mrc_config *cfg, char *msg, size_t len) {
     law->G = NULL;
     law->xhat = NULL;
     law->wvec = NULL;
+    law->ovec = NULL;
+    law->gemv = NULL;
     law->G_dt = 0.0;
     if (law->strategy == MRC_STRATEGY_CLIPPED_OPTIMAL) {
         size_t ng = (size_t)(1 + 2 * n) * (size_t)(3 * n + 2);
         law->G = (double *)calloc(ng, sizeof(double));
         law->xhat = (double *)calloc((size_t)(2 * n), sizeof(double));
         law->wvec = (double *)calloc((size_t)(3 * n + 2), sizeof(double));
-        if (!law->G || !law->xhat || !law->wvec) {
+        law->ovec = (double *)calloc((size_t)(1 + 2 * n), sizeof(double));
+        if (!law->G || !law->xhat || !law->wvec || !law->ovec) {
             mrc_law_free(law);
             snprintf(msg, len, "out of memory for the clipped-optimal design");
             return 1;
@@ -334,7 +337,8 @@ void mrc_law_free(mrc_law *law) {
     free(law->G);
     free(law->xhat);
     free(law->wvec);
-    law->G = law->xhat = law->wvec = NULL;
+    free(law->ovec);
+    law->G = law->xhat = law->wvec = law->ovec = NULL;
 }
 
 /* ---------------------------------------------------------------------------------------- */
@@ -545,13 +549,20 @@ int mrc_law_step(mrc_law *law, double x1, double x2, double xd, double x2d, doub
         for (i = 0; i < n2; i++) w[i] = law->xhat[i];
         w[n2 + n] = x1;
         w[n2 + n + 1] = f;
-        fc = 0.0;
-        for (j = 0; j < nc; j++) fc += G[j] * w[j];
-        for (r = 1; r <= n2; r++) {
-            double acc = 0.0;
-            const double *row = G + (size_t)r * (size_t)nc;
-            for (j = 0; j < nc; j++) acc += row[j] * w[j];
-            law->xhat[r - 1] = acc;
+        if (law->gemv) {
+            law->gemv(101, 111, (long long)(1 + n2), (long long)nc, 1.0, G, (long long)nc, w, 1,
+                      0.0, law->ovec, 1);
+            fc = law->ovec[0];
+            for (r = 1; r <= n2; r++) law->xhat[r - 1] = law->ovec[r];
+        } else {
+            fc = 0.0;
+            for (j = 0; j < nc; j++) fc += G[j] * w[j];
+            for (r = 1; r <= n2; r++) {
+                double acc = 0.0;
+                const double *row = G + (size_t)r * (size_t)nc;
+                for (j = 0; j < nc; j++) acc += row[j] * w[j];
+                law->xhat[r - 1] = acc;
+            }
         }
         v = (fc - f) * f > 0.0 ? law->vmax : 0.0;
     } else {

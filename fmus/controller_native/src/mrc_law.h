@@ -73,6 +73,15 @@ typedef struct {
     double E_ref, G_ref;
 } mrc_state;
 
+/* Optional matrix-vector product y = A x (A row-major m x n), with the signature of the CBLAS
+ * cblas_dgemv of 64-bit-integer builds (order 101 = row-major, trans 111 = no transpose). NULL
+ * (the FMU): plain loops. The compiled closed loop of the master (cosim/compiled.py) sets it to
+ * the BLAS numpy uses, so that the clipped-optimal product rounds as numpy.dot does in the
+ * Python build. */
+typedef void (*mrc_dgemv64_fn)(int order, int trans, long long m, long long n, double alpha,
+                               const double *a, long long lda, const double *x, long long incx,
+                               double beta, double *y, long long incy);
+
 typedef struct {
     mrc_config cfg;
     int n;                            /* n_stories */
@@ -86,6 +95,8 @@ typedef struct {
     double G_dt;                      /* step it was computed for; 0 = none */
     double *xhat;                     /* 2n, part of the state */
     double *wvec;                     /* work: 3n + 2 */
+    double *ovec;                     /* work: 1 + 2n (the product, with gemv) */
+    mrc_dgemv64_fn gemv;              /* NULL after mrc_law_init: plain loops */
     mrc_state st;
 } mrc_law;
 

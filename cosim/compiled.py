@@ -1,0 +1,600 @@
+"""The "compiled" backend of the master: the whole benchmark closed loop in one C step loop.
+
+What runs in C (``cosim/csrc/mrc_loop.c``, one call per run or per batch of runs):
+
+* the ShearFrame step ``s+ = [Ad | Bd] [s; xg''; f]`` and its outputs ``y = Y [s; xg''; f]``;
+* the MRDamper, LuGre (exact z update) or Spencer Bouc-Wen (RK4 with the per-step sub-step
+  rule and the linear velocity hold), ported from ``fmus/damper/mr_damper_models.py`` line for
+  line;
+* the MRController: the C99 law of ``MRControllerNative.fmu`` (``fmus/controller_native/src``),
+  every strategy;
+* the coupling, in Gauss-Seidel or Jacobi order, exactly as :class:`~cosim.master.CoSimulation`
+  schedules the direct backend, and the recording at a chosen decimation.
+
+What Python does once per run, with the direct backend's own code so that the two cannot
+disagree on it: every parameter check (the direct adapters' ``exit_initialization`` and
+``ControllerConfig``, hence the same error messages), the discrete structure matrices (scipy's
+``expm``, :func:`fmus.structure.shear_frame_models.discretize_zoh`), the clipped-optimal gain
+(scipy's Riccati solvers, :meth:`MRControllerLaw.kalman_gain_matrix`) and the ground samples.
+
+Same bits as the direct backend: the C code repeats the Python arithmetic operation for
+operation (``-ffp-contract=off``), and the matrix-vector products go through the very BLAS
+function numpy calls for ``numpy.dot`` (``cblas_dgemv`` of numpy's bundled OpenBLAS), found at
+load time and checked bit for bit against ``numpy.dot`` on random matrices; where that check
+fails or numpy has no such BLAS, plain C loops are used and the products can differ from
+numpy's in the last bit (:func:`blas_source` says which).
+
+The library is compiled on first use with the machine's C compiler (``$CC``, else cc or gcc;
+the flags of ``MRControllerNative.fmu``) into a cache folder (``$MR_COSIM_CACHE``, else
+``$XDG_CACHE_HOME/mr-cosim``, else ``~/.cache/mr-cosim``), one library per number of stories,
+named by a hash of its sources: a change of the sources compiles anew. Without a C compiler
+:func:`available` is False and the master falls back to the direct backend with one warning.
+
+Batch entry point: :func:`run_batch` runs many prepared systems in one C call (one process, no
+Python per step or between runs); ctypes releases the GIL for it, so threads may run batches
+side by side.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import functools
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time as _time
+import warnings
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from .fmi_host import FmuCallError
+
+__all__ = [
+    "available",
+    "unavailable_reason",
+    "blas_source",
+    "library",
+    "cache_dir",
+    "check_system",
+    "PreparedRun",
+    "prepare",
+    "run_prepared",
+    "run_batch",
+]
+
+CSRC = Path(__file__).resolve().parent / "csrc"
+LOOP_SOURCES = ("mrc_loop.c",)
+LOOP_HEADERS = ("mrc_loop.h",)
+LAW_SOURCES = ("mrc_law.c", "mrc_lqg.c")
+
+_LUGRE, _BOUC_WEN = 1, 2
+_UNIT_NAMES = {1: "structure", 2: "damper", 3: "controller"}
+_ERR_INPUT, _ERR_STEP, _ERR_STATE, _ERR_OUTPUT, _ERR_INIT, _ERR_TOO_FAST = 1, 2, 3, 4, 5, 6
+_DAMPER_OUTPUTS = ("force", "z", "y", "filtered_voltage", "voltage_clip_count")
+_CONTROLLER_OUTPUTS_FIXED = ("voltage", "command_force", "estimated_force", "identification_error",
+                             "observer_state")
+#: SpencerBoucWenDamper's limit of RK4 sub-steps per step (its error message quotes it)
+_BW_MAX_SUBSTEPS = 20000
+
+
+class _Run(ctypes.Structure):
+    """ctypes mirror of ``mrc_run`` (mrc_loop.h); its size is checked against the library's."""
+
+    _fields_ = [
+        ("n", ctypes.c_int), ("with_damper", ctypes.c_int), ("with_controller", ctypes.c_int),
+        ("jacobi", ctypes.c_int), ("n_steps", ctypes.c_long), ("h", ctypes.c_double),
+        ("abd", ctypes.c_void_p), ("ymat", ctypes.c_void_p), ("ground", ctypes.c_void_p),
+        ("fixed_voltage", ctypes.c_double), ("fixed_force", ctypes.c_double),
+        ("damper_model", ctypes.c_int), ("damper_p", ctypes.c_double * 14),
+        ("damper_vmax", ctypes.c_double), ("bw_zbound", ctypes.c_double),
+        ("bw_linear_hold", ctypes.c_int),
+        ("ctl_real", ctypes.c_void_p), ("ctl_int", ctypes.c_void_p), ("ctl_G", ctypes.c_void_p),
+        ("ctl_start", ctypes.c_void_p), ("gemv", ctypes.c_void_p),
+        ("decimation", ctypes.c_long), ("n_rec", ctypes.c_int), ("rec", ctypes.c_void_p),
+        ("out", ctypes.c_void_p),
+        ("rows", ctypes.c_long), ("err_unit", ctypes.c_int), ("err_kind", ctypes.c_int),
+        ("err_index", ctypes.c_int), ("err_time", ctypes.c_double), ("err_value", ctypes.c_double),
+        ("err_value2", ctypes.c_double), ("err_msg", ctypes.c_char * 600),
+    ]
+
+
+# ---------------------------------------------------------------------------------------------
+# Building and loading the library
+# ---------------------------------------------------------------------------------------------
+def cache_dir() -> Path:
+    """Where the compiled libraries are kept (see the module docstring)."""
+    if os.environ.get("MR_COSIM_CACHE"):
+        return Path(os.environ["MR_COSIM_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "mr-cosim"
+
+
+def _digest(n_stories: int) -> str:
+    from . import native
+
+    d = hashlib.sha256()
+    d.update(native.source_digest(n_stories).encode())
+    for name in LOOP_SOURCES + LOOP_HEADERS:
+        d.update(name.encode())
+        d.update((CSRC / name).read_bytes())
+    d.update(" ".join(native.CFLAGS).encode())
+    d.update(sys.platform.encode())
+    return d.hexdigest()[:20]
+
+
+def _suffix() -> str:
+    return ".dll" if os.name == "nt" else (".dylib" if sys.platform == "darwin" else ".so")
+
+
+def _compile(n_stories: int, dest: Path) -> None:
+    from . import native
+
+    cc = native.c_compiler()
+    if cc is None:
+        raise RuntimeError(unavailable_reason())
+    with tempfile.TemporaryDirectory(prefix="mrcosim_loop_") as tmp:
+        src = Path(tmp)
+        native.write_sources(src, n_stories)  # the law, its headers, the generated mrc_model.h
+        for name in LOOP_SOURCES + LOOP_HEADERS:
+            shutil.copy2(CSRC / name, src / name)
+        built = src / ("mrc_loop" + _suffix())
+        cmd = [cc, *native.CFLAGS, "-shared", "-I", str(src),
+               *(() if os.name == "nt" else ("-fPIC",)),
+               *[str(src / f) for f in LOOP_SOURCES + LAW_SOURCES], "-o", str(built)]
+        if os.name != "nt":
+            cmd.append("-lm")
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling the closed loop failed ({' '.join(cmd)}):\n{proc.stderr}")
+        if proc.stderr.strip():
+            warnings.warn(f"compiling the closed loop: {proc.stderr.strip()}", stacklevel=3)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        part = dest.with_name(f"{dest.name}.{os.getpid()}.{threading.get_ident()}.part")
+        shutil.copy2(built, part)
+        os.replace(part, dest)  # atomic: a concurrent process sees the old file or the new one
+
+
+def library_path(n_stories: int) -> Path:
+    """The cached library for ``n_stories`` (it may not exist yet)."""
+    return cache_dir() / f"mrc_loop_n{n_stories}_{_digest(n_stories)}{_suffix()}"
+
+
+_LIBS: dict = {}
+_LOCK = threading.Lock()
+
+
+def library(n_stories: int) -> ctypes.CDLL:
+    """The loaded closed-loop library for ``n_stories`` stories, compiled first if needed.
+
+    Raises RuntimeError if it cannot be compiled (no C compiler, a compiler error).
+    """
+    from .build import check_stories
+
+    check_stories(n_stories)
+    with _LOCK:
+        lib = _LIBS.get(n_stories)
+        if lib is not None:
+            return lib
+        path = library_path(n_stories)
+        if not path.is_file():
+            try:
+                _compile(n_stories, path)
+            except OSError:  # an unwritable cache: a private folder for this process
+                path = Path(tempfile.mkdtemp(prefix="mrcosim_cache_")) / path.name
+                _compile(n_stories, path)
+        lib = ctypes.CDLL(str(path))
+        lib.mrc_run_one.argtypes = [ctypes.POINTER(_Run)]
+        lib.mrc_run_one.restype = ctypes.c_int
+        lib.mrc_run_batch.argtypes = [ctypes.POINTER(_Run), ctypes.c_long]
+        lib.mrc_run_batch.restype = ctypes.c_long
+        lib.mrc_run_size.restype = ctypes.c_size_t
+        lib.mrc_matvec.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_void_p,
+                                   ctypes.c_void_p, ctypes.c_void_p]
+        lib.mrc_matvec.restype = None
+        if lib.mrc_run_size() != ctypes.sizeof(_Run):  # pragma: no cover - a bug, not a user error
+            raise RuntimeError(f"mrc_run is {lib.mrc_run_size()} bytes in C, {ctypes.sizeof(_Run)} in "
+                               "cosim/compiled.py: the two declarations differ")
+        _LIBS[n_stories] = lib
+        return lib
+
+
+def unavailable_reason() -> str:
+    """Why the compiled backend cannot run here (empty when it can)."""
+    from . import native
+
+    if native.c_compiler() is None:
+        return "no C compiler found (set CC or install gcc): the compiled backend is built from C"
+    return ""
+
+
+def available(n_stories: int = 3) -> bool:
+    """True if the closed loop for ``n_stories`` is compiled or can be (a C compiler is there)."""
+    if n_stories in _LIBS:
+        return True
+    try:
+        return library_path(n_stories).is_file() or not unavailable_reason()
+    except (OSError, ValueError):
+        return False
+
+
+# ---------------------------------------------------------------------------------------------
+# numpy's BLAS, so that the products round as numpy.dot does
+# ---------------------------------------------------------------------------------------------
+_CBLAS_NAMES = ("scipy_cblas_dgemv64_", "cblas_dgemv64_")
+
+
+def _numpy_blas_candidates() -> list:
+    root = Path(np.__file__).resolve().parent
+    folders = [root.parent / "numpy.libs", root / ".libs", root / ".dylibs"]
+    return [p for f in folders if f.is_dir() for p in sorted(f.iterdir()) if "blas" in p.name.lower()]
+
+
+@functools.lru_cache(maxsize=None)
+def _gemv(n_stories: int) -> tuple:
+    """(address of numpy's cblas_dgemv with 64-bit integers or None, description)."""
+    for path in _numpy_blas_candidates():
+        try:
+            dll = ctypes.CDLL(str(path))
+        except OSError:
+            continue
+        for name in _CBLAS_NAMES:
+            fn = getattr(dll, name, None)
+            if fn is None:
+                continue
+            address = ctypes.cast(fn, ctypes.c_void_p).value
+            if _same_as_numpy(address, n_stories):
+                return address, f"numpy's BLAS ({name} in {path.name}), checked bit for bit against numpy.dot"
+            return None, (f"plain C loops: numpy's {name} did not reproduce numpy.dot bit for bit, so the "
+                          "products may differ from the direct backend's in the last bit")
+    return None, ("plain C loops: no CBLAS with 64-bit integers found beside numpy, so the products may differ "
+                  "from the direct backend's in the last bit")
+
+
+def _same_as_numpy(address: int, n_stories: int) -> bool:
+    lib = library(n_stories)
+    rng = np.random.default_rng(20261218)
+    n = n_stories
+    for m, k in ((2 * n, 2 * n + 2), (4 * n, 2 * n + 2), (1 + 2 * n, 3 * n + 2)):
+        for _ in range(20):
+            a = np.ascontiguousarray(rng.standard_normal((m, k)) * 10.0 ** rng.integers(-6, 6, (m, k)))
+            x = rng.standard_normal(k) * 10.0 ** rng.integers(-6, 6, k)
+            y = np.empty(m)
+            lib.mrc_matvec(address, m, k, a.ctypes.data, x.ctypes.data, y.ctypes.data)
+            if not np.array_equal(y, np.dot(a, x)):
+                return False
+    return True
+
+
+def blas_source(n_stories: int = 3) -> str:
+    """How the closed loop computes its matrix-vector products (see the module docstring)."""
+    return _gemv(n_stories)[1]
+
+
+# ---------------------------------------------------------------------------------------------
+# The system
+# ---------------------------------------------------------------------------------------------
+_MODELS = {"structure": "ShearFrame", "damper": "MRDamper", "controller": "MRController"}
+
+
+def check_system(sim) -> None:
+    """Raise ValueError unless ``sim`` (a :class:`~cosim.master.CoSimulation`) is a system the
+    compiled loop runs: the benchmark's instances (``structure``; ``structure`` + ``damper``;
+    or all three) with the default connections, no input noise, the default sampled controller,
+    and fixed inputs only where no instance drives them (``damper.voltage`` without a
+    controller, ``structure.damper_force`` without a damper)."""
+    from .master import default_connections, select_connections
+
+    names = list(sim.models)
+    allowed = (["structure"], ["structure", "damper"], ["structure", "damper", "controller"])
+    models = {k: v for k, v in sim.models.items()}
+    if names not in allowed or any(models[k] != _MODELS[k] for k in names):
+        raise ValueError(f"backend 'compiled' runs the benchmark system (instances structure: ShearFrame, "
+                         f"damper: MRDamper, controller: MRController), not {models}; use backend 'direct'")
+    expected = select_connections(default_connections(sim.n_stories), names)
+    if tuple(sim.connections) != tuple(expected):
+        raise ValueError("backend 'compiled' runs the default connections of the benchmark system "
+                         "(master.default_connections); use backend 'direct' for other connections")
+    if sim.input_noise:
+        raise ValueError("backend 'compiled' adds no input noise; use backend 'direct' for input_noise")
+    fixable = {"damper.voltage"} if names == allowed[1] else ({"structure.damper_force"} if names == allowed[0]
+                                                              else set())
+    bad = sorted(set(sim.fixed_inputs) - fixable)
+    if bad:
+        raise ValueError(f"backend 'compiled': fixed_inputs {bad} are not supported here "
+                         f"(supported: {sorted(fixable) or 'none'}); use backend 'direct'")
+    if sim.order == "gauss-seidel" and tuple(sim.sampled) != (("controller",) if "controller" in names else ()):
+        raise ValueError("backend 'compiled': the sampled instance is the controller; use backend 'direct' "
+                         f"for sampled = {list(sim.sampled)}")
+
+
+@functools.lru_cache(maxsize=256)
+def _structure_matrices(masses: tuple, stiffnesses: tuple, damping: tuple, h: float) -> tuple:
+    """[Ad | Bd] and Y of the frame, computed as ShearFrame does (read-only arrays)."""
+    from fmus.structure import shear_frame_models as sfm
+
+    params = sfm.ShearFrameParams(masses, stiffnesses, damping)
+    ad, bd = sfm.discretize_zoh(params, h)
+    abd = np.ascontiguousarray(np.hstack([ad, bd]))
+    y = np.ascontiguousarray(sfm.output_matrix(params))
+    abd.flags.writeable = False
+    y.flags.writeable = False
+    return abd, y
+
+
+class PreparedRun:
+    """One system ready for the C loop: the ctypes structure and the arrays it points to.
+
+    Made by :func:`prepare`; run by :func:`run_prepared` or :func:`run_batch`. ``names`` are the
+    recorded columns, ``units`` the direct adapters that checked the parameters (their
+    messages name the instance in errors).
+    """
+
+    def __init__(self, sim, units: dict, names: list, n_steps: int, decimation: int, ground: np.ndarray):
+        self.sim = sim
+        self.units = units
+        self.names = names
+        self.n_steps = n_steps
+        self.decimation = decimation
+        self.ground = ground
+        self.keep: list = []  # arrays the structure points to
+        self.struct = _Run()
+        self.constants: dict = {}  # recorded parameters: column -> value
+        self.columns: list = []    # C channel of each recorded column (or -1: a constant)
+        self.data: Optional[np.ndarray] = None
+        self.wall_s = 0.0
+
+    def _ptr(self, array: np.ndarray) -> int:
+        self.keep.append(array)
+        return array.ctypes.data
+
+
+def _controller_outputs() -> list:
+    """MRController's outputs in the order of the C loop's controller channels (mrc_loop.h)."""
+    from fmus.controller import mr_controller_fmu as ctl
+
+    return (list(_CONTROLLER_OUTPUTS_FIXED) + [f"damper_estimate.{d}" for d in ctl.DAMPER_NAMES]
+            + [f"structure_estimate[{i}]" for i in range(1, 6)] + ["reference_error", "sensor_saturation_count"])
+
+
+def _channels(n: int, instances: Sequence[str]) -> dict:
+    """Recordable output ``instance.variable`` -> C channel (mrc_loop.h)."""
+    from fmus.structure import shear_frame_models as sfm
+
+    ch = {"ground.acceleration": 0}
+    fmu_names = {"acceleration": "absolute_acceleration"}
+    for j, name in enumerate(sfm.output_names(n)):
+        base, _, idx = name.partition("[")
+        ch[f"structure.{fmu_names.get(base, base)}[{idx}"] = 1 + j
+    base = 1 + 4 * n
+    if "damper" in instances:
+        for j, name in enumerate(_DAMPER_OUTPUTS):
+            ch[f"damper.{name}"] = base + j
+    if "controller" in instances:
+        for j, name in enumerate(_controller_outputs()):
+            ch[f"controller.{name}"] = base + len(_DAMPER_OUTPUTS) + j
+    return ch
+
+
+def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, decimation: int = 1) -> PreparedRun:
+    """Check ``sim``'s parameters with the direct adapters and lay the run out for C.
+
+    Raises what the direct backend raises for the same system: ValueError for a bad record
+    list, :class:`~cosim.fmi_host.FmuCallError` (``fmi2ExitInitializationMode``) for invalid
+    parameters, and for a step size the controller rejects (``fmi2DoStep`` at t = 0).
+    """
+    from fmus.controller import mr_controller_fmu as ctl_fmu
+    from fmus.controller import mr_controller_laws as law
+    from fmus.damper import mr_damper_models as dm
+
+    from .direct import make_direct_unit
+    from .master import _count_steps
+
+    check_system(sim)
+    if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
+        raise ValueError(f"decimation = {decimation!r}: must be an integer >= 1")
+    h = sim.step_size_s
+    n = sim.n_stories
+    n_steps = _count_steps(duration_s, h)
+    ground = np.ascontiguousarray(np.asarray(sim._ground_samples(n_steps), dtype=float))
+    clock = [0.0]
+    units = {name: make_direct_unit(model, name, n, clock) for name, model in sim.models.items()}
+    names = sim._record_names(units, record)
+    run = PreparedRun(sim, units, names, n_steps, decimation, ground)
+    r = run.struct
+    for inst, unit in units.items():
+        unit.enter_initialization(0.0, sim.parameters.get(inst))
+    structure = units["structure"]
+    structure.exit_initialization()
+    params = structure.frame.params
+    abd, ymat = _structure_matrices(params.masses_kg, params.stiffnesses_N_per_m, params.damping_N_s_per_m, h)
+    r.n, r.n_steps, r.h = n, n_steps, h
+    r.abd, r.ymat, r.ground = run._ptr(abd), run._ptr(ymat), run._ptr(ground)
+    r.jacobi = 1 if sim.order == "jacobi" else 0
+    r.with_damper = int("damper" in units)
+    r.with_controller = int("controller" in units)
+    r.fixed_voltage = float(sim.fixed_inputs.get("damper.voltage", units["damper"].variables["voltage"].start
+                                                  if "damper" in units else 0.0))
+    r.fixed_force = float(sim.fixed_inputs.get("structure.damper_force",
+                                               structure.variables["damper_force"].start))
+    if "damper" in units:
+        damper_unit = units["damper"]
+        damper_unit.exit_initialization()
+        damper = damper_unit.damper
+        p = damper.params
+        values = [float(getattr(p, f.name)) for f in dataclasses.fields(p)]
+        lugre = isinstance(p, dm.LuGreParams)
+        r.damper_model = _LUGRE if lugre else _BOUC_WEN
+        for i, v in enumerate(values):
+            r.damper_p[i] = v
+        r.damper_vmax = damper.v_max_V
+        r.bw_zbound = 0.0 if lugre else p.z_bound_m()
+        r.bw_linear_hold = 0 if lugre else int(damper.velocity_hold == "linear")
+    if "controller" in units:
+        cu = units["controller"]
+        config = cu.checked_config()
+        try:
+            law.validate_step_size(config, h)
+        except ValueError as exc:
+            raise cu.step_error(0.0, f"step rejected: {exc}") from exc
+        table = ctl_fmu.variable_table(n)
+        values = cu._param_values
+        real = np.array([float(values.get(s.name, s.start)) for s in table])
+        ints = np.array([int(values.get(s.name, s.start)) if s.type == "Integer" else 0 for s in table],
+                        dtype=np.intc)
+        r.ctl_real, r.ctl_int = run._ptr(real), run._ptr(ints)
+        if config.strategy == law.STRATEGY_CLIPPED_OPTIMAL:
+            cu.exit_initialization()  # the Python law: the same design checks and messages
+            G = np.ascontiguousarray(cu.law.kalman_gain_matrix(h), dtype=float)
+            r.ctl_G = run._ptr(G)
+        starts = np.array([cu.variables[name].start for name in _controller_outputs()], dtype=float)
+        r.ctl_start = run._ptr(starts)
+    r.gemv = _gemv(n)[0]
+    # recording
+    channels = _channels(n, list(units))
+    cols = []
+    for j, name in enumerate(names):
+        if name in channels:
+            cols.append(channels[name])
+            continue
+        inst, var = name.split(".", 1)
+        causality = units[inst].variables[var].causality
+        if causality == "parameter":
+            run.constants[j] = float(units[inst]._value_getter(var)())
+            cols.append(0)
+        else:
+            raise ValueError(f"record: {name!r} is an {causality}; backend 'compiled' records outputs, parameters "
+                             "and ground.acceleration (use backend 'direct' to record inputs)")
+    run.columns = cols
+    rec = np.array(cols, dtype=np.intc)
+    n_rows = len(range(0, n_steps + 1, decimation))
+    out = np.zeros((n_rows, max(len(cols), 1)))
+    r.decimation, r.n_rec, r.rec, r.out = decimation, len(cols), run._ptr(rec), run._ptr(out)
+    run.data = out
+    return run
+
+
+def _raise_error(run: PreparedRun) -> None:
+    """The direct backend's error for the failure the C loop reported."""
+    from fmus.controller import mr_controller_fmu as ctl_fmu
+
+    r = run.struct
+    unit = run.units[_UNIT_NAMES.get(r.err_unit, "structure")] if r.err_unit else None
+    t, value, kind = r.err_time, r.err_value, r.err_kind
+    msg = r.err_msg.decode("utf-8", "replace")
+    h = run.sim.step_size_s
+    if unit is None:
+        raise RuntimeError(f"compiled closed loop: {msg}")
+    if kind == _ERR_INPUT:
+        if unit.name == "structure":
+            names, units_ = ("ground_acceleration", "damper_force"), (" m/s2", " N")
+        elif unit.name == "damper":
+            names, units_ = ("displacement", "velocity", "voltage"), (" m", " m/s", " V")
+        else:
+            names = ctl_fmu.input_names(run.sim.n_stories)
+            units_ = ("",) * len(names)
+        j = r.err_index
+        raise unit.step_error(t, f"input {names[j]} = {value!r}{units_[j]}: must be finite "
+                                 "(step rejected, state unchanged)")
+    if kind == _ERR_TOO_FAST:
+        nsub = r.err_value2
+        try:
+            detail = (f"velocity_m_per_s = {value!r} m/s: too fast for dt_s = {h!r} s (needs {int(nsub)} "
+                      f"RK4 sub-steps > {_BW_MAX_SUBSTEPS})")
+        except (OverflowError, ValueError) as exc:  # what int() of the sub-step count says
+            detail = str(exc)
+        raise unit.step_error(t, f"step at t = {t!r} s failed: {detail}")
+    if kind == _ERR_STATE:
+        raise unit.step_error(t, f"step at t = {t!r} s: inputs displacement = {value!r} m, velocity = "
+                                 f"{r.err_value2!r} m/s drive the damper state out of the finite range")
+    if kind == _ERR_OUTPUT:
+        raise unit.step_error(t, f"step at t = {t!r} s: the control law produced a non-finite value")
+    if kind == _ERR_STEP:
+        raise unit.step_error(t, f"step at t = {t!r} s failed: {msg}")
+    raise unit._error("fmi2ExitInitializationMode", 0.0, f"parameter check failed: {msg}", 3)
+
+
+def _finish(run: PreparedRun) -> np.ndarray:
+    data = run.data[:, :len(run.columns)]
+    for j, value in run.constants.items():
+        data[:, j] = value
+    return np.ascontiguousarray(data)
+
+
+def run_prepared(run: PreparedRun) -> np.ndarray:
+    """Run one prepared system; the recorded data (rows x columns, ``run.names`` order)."""
+    lib = library(run.struct.n)
+    t0 = _time.perf_counter()
+    rc = lib.mrc_run_one(ctypes.byref(run.struct))
+    run.wall_s = _time.perf_counter() - t0
+    if rc:
+        _raise_error(run)
+    return _finish(run)
+
+
+def run_batch(runs: Sequence[PreparedRun], errors: str = "raise") -> list:
+    """Run many prepared systems in one C call; their recorded data in order.
+
+    All runs must have the same number of stories (one library). ``errors="raise"``: the first
+    failed run's error is raised (after all have run); ``"return"``: a failed run's entry is
+    its exception instead of its data.
+    """
+    if errors not in ("raise", "return"):
+        raise ValueError(f"errors = {errors!r}: must be 'raise' or 'return'")
+    if not runs:
+        return []
+    n = runs[0].struct.n
+    if any(r.struct.n != n for r in runs):
+        raise ValueError("run_batch: every run must have the same number of stories")
+    lib = library(n)
+    array = (_Run * len(runs))()
+    for i, r in enumerate(runs):
+        ctypes.memmove(ctypes.byref(array[i]), ctypes.byref(r.struct), ctypes.sizeof(_Run))
+    t0 = _time.perf_counter()
+    lib.mrc_run_batch(array, len(runs))
+    wall = _time.perf_counter() - t0
+    out = []
+    first = None
+    for i, r in enumerate(runs):
+        ctypes.memmove(ctypes.byref(r.struct), ctypes.byref(array[i]), ctypes.sizeof(_Run))
+        r.wall_s = wall / len(runs)
+        if r.struct.err_kind:
+            try:
+                _raise_error(r)
+            except Exception as exc:  # noqa: BLE001 - handed back or re-raised below
+                out.append(exc)
+                first = first or exc
+            continue
+        out.append(_finish(r))
+    if first is not None and errors == "raise":
+        raise first
+    return out
+
+
+def run_system(sim, duration_s: float, record: Optional[Sequence[str]], decimation: int,
+               progress: Optional[Callable[[int, int], None]]) -> tuple:
+    """What :meth:`CoSimulation.run` needs from this backend: (names, data, wall seconds, n_steps)."""
+    run = prepare(sim, duration_s, record, decimation)
+    sim.last_units = list(run.units.values())
+    try:
+        data = run_prepared(run)
+    finally:
+        for unit in run.units.values():
+            unit.free()
+    if progress is not None:
+        progress(run.n_steps, run.n_steps)
+    return run.names, data, run.wall_s, run.n_steps
+
+
+def fallback_warning() -> str:
+    """The one line said when backend 'compiled' falls back to 'direct'."""
+    return f"backend 'compiled' is not available ({unavailable_reason()}); running backend 'direct' instead"
+
+
+__all__ += ["run_system", "fallback_warning", "library_path", "FmuCallError"]

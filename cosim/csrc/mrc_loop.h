@@ -1,0 +1,93 @@
+/* The compiled closed loop of the master (backend "compiled", cosim/compiled.py): the benchmark
+ * system (ShearFrame, MRDamper, MRController, ground motion) stepped in one C loop.
+ *
+ * The structure, the damper and the coupling are C ports of the Python physics
+ * (fmus/structure/shear_frame_models.py, fmus/damper/mr_damper_models.py) and of the master's
+ * two orders (cosim/master.py), written to repeat the Python arithmetic operation for operation;
+ * the controller is the C99 law of MRControllerNative.fmu (fmus/controller_native/src/mrc_law.c).
+ * What Python computes once per run (the discrete structure matrices from scipy's expm, the
+ * clipped-optimal gain from scipy's Riccati solvers, the ground samples, every parameter check)
+ * is passed in; nothing here allocates per step or keeps global state, so runs may go on in
+ * several threads at once.
+ */
+#ifndef MRC_LOOP_H
+#define MRC_LOOP_H
+
+#include "mrc_law.h"
+
+/* Damper models (MRDamper.fmu parameter "model"). */
+#define MRC_LOOP_LUGRE 1
+#define MRC_LOOP_BOUC_WEN 2
+
+/* Units (err_unit). */
+#define MRC_UNIT_NONE 0
+#define MRC_UNIT_STRUCTURE 1
+#define MRC_UNIT_DAMPER 2
+#define MRC_UNIT_CONTROLLER 3
+
+/* Errors (err_kind): what the direct backend would raise (cosim/compiled.py writes its text). */
+#define MRC_ERR_NONE 0
+#define MRC_ERR_INPUT 1         /* a non-finite input (err_index, err_value) */
+#define MRC_ERR_STEP 2          /* the step failed; err_msg says why */
+#define MRC_ERR_STATE 3         /* the damper's new state is not finite (err_value: the
+                                   displacement, err_value2: the velocity) */
+#define MRC_ERR_OUTPUT 4        /* the control law produced a non-finite value */
+#define MRC_ERR_INIT 5          /* the controller could not be built; err_msg says why */
+#define MRC_ERR_TOO_FAST 6      /* Bouc-Wen: more RK4 sub-steps than allowed (err_value: the
+                                   velocity, err_value2: the sub-steps needed) */
+
+/* Recorded channels: 0 ground acceleration; 1 + j the structure's output j (x, x', xa'', d,
+ * N each); then the damper's force, z, y, filtered_voltage, voltage_clip_count; then the
+ * controller's voltage, command_force, estimated_force, identification_error, observer_state,
+ * damper_estimate (5), structure_estimate (5), reference_error, sensor_saturation_count. */
+#define MRC_DAMPER_CHANNELS 5
+#define MRC_CONTROLLER_CHANNELS 17
+
+typedef struct {
+    /* the system */
+    int n;                   /* stories */
+    int with_damper;         /* 0: the structure alone */
+    int with_controller;     /* 0: the damper at the fixed voltage */
+    int jacobi;              /* 0: Gauss-Seidel, 1: Jacobi */
+    long n_steps;
+    double h;
+    const double *abd;       /* [Ad | Bd], 2n x (2n + 2), row-major */
+    const double *ymat;      /* output map Y, 4n x (2n + 2), row-major */
+    const double *ground;    /* n_steps + 1 samples */
+    double fixed_voltage;    /* damper.voltage without a controller */
+    double fixed_force;      /* structure.damper_force without a damper */
+    /* the damper */
+    int damper_model;        /* MRC_LOOP_LUGRE or MRC_LOOP_BOUC_WEN */
+    double damper_p[14];     /* LuGre: sa s0 s1 s2 sb a0; Bouc-Wen: c0a c0b k0 c1a c1b k1 x0
+                                alpha_a alpha_b gamma beta A n eta (MRDamper.fmu order) */
+    double damper_vmax;
+    double bw_zbound;        /* Bouc-Wen (A / (gamma + beta))^(1/n), from Python */
+    int bw_linear_hold;      /* 1: the linear velocity hold (the FMU's) */
+    /* the controller */
+    const double *ctl_real;  /* MRController.fmu parameter values, by value reference */
+    const int *ctl_int;
+    const double *ctl_G;     /* clipped-optimal gain for h, (1 + 2n) x (3n + 2), or NULL */
+    const double *ctl_start; /* start values of the MRC_CONTROLLER_CHANNELS outputs */
+    mrc_dgemv64_fn gemv;     /* numpy's BLAS matrix-vector product, or NULL: plain loops */
+    /* recording */
+    long decimation;         /* >= 1 */
+    int n_rec;
+    const int *rec;          /* channel of each recorded column */
+    double *out;             /* (n_steps / decimation + 1) x n_rec, row-major */
+    /* result */
+    long rows;               /* rows written */
+    int err_unit, err_kind, err_index;
+    double err_time, err_value, err_value2;
+    char err_msg[600];
+} mrc_run;
+
+/* Run one closed loop; 0, or nonzero with the err_ fields set (rows holds the rows written). */
+int mrc_run_one(mrc_run *run);
+/* Run count closed loops one after another; the number that failed. */
+long mrc_run_batch(mrc_run *runs, long count);
+/* sizeof(mrc_run), for the binding's layout check. */
+size_t mrc_run_size(void);
+/* y = A x through the run's product (gemv, or the plain loop with gemv NULL): for tests. */
+void mrc_matvec(mrc_dgemv64_fn gemv, long m, long n, const double *a, const double *x, double *y);
+
+#endif
