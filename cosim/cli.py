@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from . import build as fmu_build
+from .master import BACKENDS as BACKEND_CHOICES
 
 DEFAULT_RESULTS = Path("results")
 
@@ -81,19 +82,36 @@ def progress_bars(desc: str, total: int):
     return update
 
 
-def _load_scenario(path):
+def _load_scenario(path, backend=None):
     from . import scenario as sc
 
-    return sc.load(path) if path else sc.Scenario(name="default")
+    s = sc.load(path) if path else sc.Scenario(name="default")
+    if backend:
+        s = s.replace(simulation={"backend": backend})
+    return s
+
+
+def _fmus_for(s, args):
+    """The FMU folder context of a run: built (or --fmus) for the FMU backend, none otherwise."""
+    import contextlib
+
+    from . import experiments
+
+    if s.simulation.backend != "fmu":
+        if args.native_controller:
+            raise ValueError(f"--native-controller runs MRControllerNative.fmu: it needs backend 'fmu', not "
+                             f"{s.simulation.backend!r} (the compiled backend already runs the C law)")
+        return contextlib.nullcontext({})
+    return experiments.fmu_folder(s.structure.stories, args.fmus, args.native_controller)
 
 
 def cmd_run(args) -> int:
     from . import experiments, metrics
 
-    s = _load_scenario(args.scenario)
+    s = _load_scenario(args.scenario, args.backend)
     out = Path(args.out) if args.out else DEFAULT_RESULTS / s.name
     motion = experiments.sc.ground_motion(s)  # a bad record fails here, before anything is written
-    with experiments.fmu_folder(s.structure.stories, args.fmus, args.native_controller) as paths:
+    with _fmus_for(s, args) as paths:
         steps = int(round(experiments.duration_of(s, motion) / s.simulation.step_s))
         result, resp = experiments.run_scenario(s, paths, progress_bars(s.name, steps))
     out.mkdir(parents=True, exist_ok=True)
@@ -116,9 +134,9 @@ def cmd_run(args) -> int:
 def cmd_compare(args) -> int:
     from . import experiments
 
-    s = _load_scenario(args.scenario)
+    s = _load_scenario(args.scenario, args.backend)
     out = Path(args.out) if args.out else DEFAULT_RESULTS / "compare"
-    with experiments.fmu_folder(s.structure.stories, args.fmus, args.native_controller) as paths:
+    with _fmus_for(s, args) as paths:
         report = experiments.compare(s, out, paths, progress=progress_bars)
     print(report["table"])
     print("\nJ1-J6, J11-J14: Ohtori et al. (2004) criteria, normalised by the uncontrolled run of the same motion")
@@ -161,6 +179,10 @@ def cmd_ensemble(args) -> int:
     from . import ensemble
 
     spec = ensemble.load_spec(args.spec)
+    if args.backend:
+        import dataclasses
+
+        spec = dataclasses.replace(spec, backend=args.backend)
     out = Path(args.out) if args.out else DEFAULT_RESULTS / f"ensemble_{spec.name}"
     bar = tqdm(total=spec.samples, desc=f"ensemble {spec.name}", unit="sample", disable=None, mininterval=0.5)
 
@@ -212,6 +234,10 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--fmus", type=Path, help="folder with prebuilt FMUs (default: build them)")
     p.add_argument("--native-controller", action="store_true",
                    help="run the controller from MRControllerNative.fmu (the C build) instead of MRController.fmu")
+    p.add_argument("--backend", choices=BACKEND_CHOICES,
+                   help="override the scenario's [simulation] backend: fmu (the FMUs through fmpy), direct (the "
+                        "same physics in Python, no FMI) or compiled (the whole closed loop in C, the same bits "
+                        "as direct; needs a C compiler, else direct)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("compare", help="every strategy on El Centro and on random ground motion (paper Fig 5)")
@@ -220,6 +246,10 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--fmus", type=Path, help="folder with prebuilt FMUs (default: build them)")
     p.add_argument("--native-controller", action="store_true",
                    help="run the controller from MRControllerNative.fmu (the C build) instead of MRController.fmu")
+    p.add_argument("--backend", choices=BACKEND_CHOICES,
+                   help="override the scenario's [simulation] backend: fmu (the FMUs through fmpy), direct (the "
+                        "same physics in Python, no FMI) or compiled (the whole closed loop in C, the same bits "
+                        "as direct; needs a C compiler, else direct)")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("hysteresis", help="damper force-velocity loops at constant voltages, plant vs identified model (paper Fig 3)")
@@ -241,6 +271,9 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, help="workers of the local cluster (default: one per core)")
     p.add_argument("--out", help="output folder (default: results/ensemble_<name>); a rerun resumes")
     p.add_argument("--fmus", type=Path, help="folder with prebuilt FMUs (default: build them)")
+    p.add_argument("--backend", choices=("auto",) + BACKEND_CHOICES,
+                   help="override the spec's backend (default: the spec's; 'auto': compiled where a C compiler "
+                        "is found, else fmu)")
     p.set_defaults(func=cmd_ensemble)
     return parser
 

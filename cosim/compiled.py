@@ -54,8 +54,6 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from .fmi_host import FmuCallError
-
 __all__ = [
     "available",
     "unavailable_reason",
@@ -592,9 +590,17 @@ def run_system(sim, duration_s: float, record: Optional[Sequence[str]], decimati
     return run.names, data, run.wall_s, run.n_steps
 
 
+def result_of(run: PreparedRun, data: np.ndarray):
+    """The :class:`~cosim.master.CoSimResult` of a prepared run from its recorded data."""
+    import datetime
+
+    started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    return run.sim._result(run.names, data, run.n_steps, run.decimation, started, run.wall_s, run.wall_s, {})
+
+
 def fallback_warning() -> str:
     """The one line said when backend 'compiled' falls back to 'direct'."""
     return f"backend 'compiled' is not available ({unavailable_reason()}); running backend 'direct' instead"
 
 
-__all__ += ["run_system", "fallback_warning", "library_path", "FmuCallError"]
+__all__ += ["run_system", "result_of", "fallback_warning", "library_path"]

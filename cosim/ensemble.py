@@ -82,7 +82,7 @@ import os
 import shutil
 import tempfile
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -106,6 +106,7 @@ __all__ = [
     "read_results",
     "run_ensemble",
     "run_sample",
+    "run_samples",
     "run_serial",
     "sample_parameters",
     "sample_scenarios",
@@ -120,6 +121,8 @@ PLANTS = ("spencer1997", "lugre_fit_spencer")
 RECORD_SOURCES = ("elcentro", "elcentro-peer", "at2", "csv")
 RANDOM_SOURCES = ("band-limited", "kanai-tajimi")
 STRATEGY_KEYS = tuple(key for key, _, _ in ex.COMPARE_CASES)
+#: ``backend`` of a spec: "auto" is "compiled" where a C compiler is found, else "fmu"
+ENSEMBLE_BACKENDS = ("auto",) + sc.BACKENDS
 _STRUCTURE_KEYS = (("masses", "mass", "masses_kg"), ("stiffnesses", "stiffness", "stiffnesses_N_per_m"),
                    ("damping", "damping", "damping_N_s_per_m"))
 _SEED_LIMIT = 2 ** 31  # seeds drawn for the random motions: [0, 2^31)
@@ -194,7 +197,17 @@ class EnsembleSpec:
     damper_distribution: str
     damper_scatter: tuple  # ((short name, relative scatter), ...) in the FMU's parameter order
     motions: tuple
+    backend: str = "auto"
     origin: str = "spec"
+
+    def resolved_backend(self) -> str:
+        """The backend the samples run on: ``auto`` is ``compiled`` where a C compiler can build
+        the closed loop, else ``fmu``."""
+        if self.backend != "auto":
+            return self.backend
+        from . import compiled
+
+        return "compiled" if compiled.available(self.base.structure.stories) else "fmu"
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -207,8 +220,8 @@ class EnsembleSpec:
         of another spec or of other FMU code never share a file."""
         from . import build
 
-        text = json.dumps({"spec": self.to_dict(), "fmus": build.package_hash()}, sort_keys=True,
-                          default=list)
+        text = json.dumps({"spec": self.to_dict(), "fmus": build.package_hash(), "backend": self.resolved_backend()},
+                          sort_keys=True, default=list)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -288,7 +301,7 @@ def spec_from_dict(data: dict, origin: str = "spec", name: str = "ensemble", bas
     """Check a parsed spec (see the module docstring); raise EnsembleError on the first problem."""
     w = origin
     _keys(w, data, {"name", "samples", "seed", "strategies", "scenario", "duration_s", "structure", "damper",
-                    "motion"})
+                    "motion", "backend"})
     name = _string(w, "name", data.get("name", name))
     samples = _int(w, "samples", data.get("samples", 32), 1)
     seed = _int(w, "seed", data.get("seed", 0), 0)
@@ -308,8 +321,7 @@ def spec_from_dict(data: dict, origin: str = "spec", name: str = "ensemble", bas
         base = sc.load(base_path if base_path.is_file() else base_ref)
     except sc.ScenarioError as exc:
         raise EnsembleError(f"{w}: scenario = {base_ref!r}: {exc}") from None
-    if base.simulation.backend != "fmu":
-        raise _fail(w, "scenario", base_ref, "its [simulation] backend must be 'fmu' (the ensemble runs the FMUs)")
+    backend = _string(w, "backend", data.get("backend", "auto"), ENSEMBLE_BACKENDS)
 
     st = data.get("structure", {})
     ws = f"{w} [structure]"
@@ -339,7 +351,7 @@ def spec_from_dict(data: dict, origin: str = "spec", name: str = "ensemble", bas
     spec = EnsembleSpec(name=name, samples=samples, seed=seed, strategies=strategies, base=base,
                         base_name=base_ref, duration_s=duration_s, structure_distribution=st_dist,
                         structure_scatter=st_scatter, plant=plant, damper_distribution=d_dist,
-                        damper_scatter=d_scatter, motions=tuple(motions), origin=origin)
+                        damper_scatter=d_scatter, motions=tuple(motions), backend=backend, origin=origin)
     _check_runnable(spec)
     return spec
 
@@ -438,8 +450,10 @@ def sample_parameters(spec: EnsembleSpec, sample_id: int) -> dict:
     return {"motion": fam.label, "parameters": params, "scenario_changes": changes}
 
 
-def sample_scenarios(spec: EnsembleSpec, sample_id: int) -> dict:
-    """Strategy key -> the checked Scenario of that strategy on sample ``sample_id``."""
+def sample_scenarios(spec: EnsembleSpec, sample_id: int, backend: str | None = None) -> dict:
+    """Strategy key -> the checked Scenario of that strategy on sample ``sample_id``, on
+    ``backend`` (default: the spec's, resolved)."""
+    backend = backend or spec.resolved_backend()
     drawn = sample_parameters(spec, sample_id)
     base = spec.base.replace(**drawn["scenario_changes"])
     base = sc.validate(base, f"{spec.origin} sample {sample_id}")
@@ -451,8 +465,60 @@ def sample_scenarios(spec: EnsembleSpec, sample_id: int) -> dict:
     for key in spec.strategies:
         s = ex.case_scenario(base, cases[key])
         outputs = floors + (["damper.force"] if s.damper.enabled else [])
-        out[key] = s.replace(simulation={"outputs": tuple(outputs)})
+        out[key] = s.replace(simulation={"outputs": tuple(outputs), "backend": backend})
     return out
+
+
+def _row_start(spec: EnsembleSpec, sample_id: int) -> dict:
+    drawn = sample_parameters(spec, sample_id)
+    return {"sample": int(sample_id), "seed": [spec.seed, int(sample_id)], "motion": drawn["motion"],
+            "parameters": drawn["parameters"]}
+
+
+def _row_results(runs: dict) -> dict:
+    """{strategy: summary + criteria} from {strategy: Response} (uncontrolled first)."""
+    results, uncontrolled = {}, None
+    for key, resp in runs.items():
+        if key == "uncontrolled":
+            uncontrolled = resp
+        entry = metrics.summary(resp)
+        entry["criteria"] = metrics.benchmark_criteria(resp, uncontrolled)
+        results[key] = entry
+    return results
+
+
+def run_samples(spec: EnsembleSpec, sample_ids: Sequence[int], fmu_paths: dict) -> list:
+    """The rows of several samples (as :func:`run_sample` writes them). On the compiled
+    backend every run of every sample goes to the compiled loop in one batch call
+    (:func:`cosim.experiments.run_scenarios_compiled`); the rows are the same, bit for bit, as
+    one :func:`run_sample` call each."""
+    if spec.resolved_backend() != "compiled":
+        return [run_sample(spec, i, fmu_paths) for i in sample_ids]
+    t0 = time.perf_counter()
+    rows, jobs = [], []
+    for i in sample_ids:
+        row = _row_start(spec, i)
+        rows.append(row)
+        try:
+            jobs.append((row, sample_scenarios(spec, i, "compiled")))
+        except Exception as exc:  # noqa: BLE001 - recorded in the row, as in run_sample
+            row["error"] = f"{type(exc).__name__}: {exc}"
+    flat = [s for _, scen in jobs for s in scen.values()]
+    outcomes = iter(ex.run_scenarios_compiled(flat))
+    for row, scen in jobs:
+        got = {key: next(outcomes) for key in scen}
+        failed = next((v for v in got.values() if isinstance(v, Exception)), None)
+        if failed is not None:
+            row["error"] = f"{type(failed).__name__}: {failed}"
+            continue
+        try:
+            row["results"] = _row_results({key: resp for key, (_, resp) in got.items()})
+        except Exception as exc:  # noqa: BLE001 - recorded in the row, as in run_sample
+            row["error"] = f"{type(exc).__name__}: {exc}"
+    wall = (time.perf_counter() - t0) / max(len(rows), 1)
+    for row in rows:
+        row["wall_time_s"] = wall
+    return rows
 
 
 def run_sample(spec: EnsembleSpec, sample_id: int, fmu_paths: dict) -> dict:
@@ -464,19 +530,10 @@ def run_sample(spec: EnsembleSpec, sample_id: int, fmu_paths: dict) -> dict:
     failure is recorded once, not retried for ever.
     """
     t0 = time.perf_counter()
-    drawn = sample_parameters(spec, sample_id)
-    row = {"sample": int(sample_id), "seed": [spec.seed, int(sample_id)], "motion": drawn["motion"],
-           "parameters": drawn["parameters"]}
+    row = _row_start(spec, sample_id)
     try:
-        results, uncontrolled = {}, None
-        for key, s in sample_scenarios(spec, sample_id).items():
-            _, resp = ex.run_scenario(s, fmu_paths)
-            if key == "uncontrolled":
-                uncontrolled = resp
-            entry = metrics.summary(resp)
-            entry["criteria"] = metrics.benchmark_criteria(resp, uncontrolled)
-            results[key] = entry
-        row["results"] = results
+        runs = {key: ex.run_scenario(s, fmu_paths)[1] for key, s in sample_scenarios(spec, sample_id).items()}
+        row["results"] = _row_results(runs)
     except Exception as exc:  # noqa: BLE001 - recorded in the row, see the docstring
         row["error"] = f"{type(exc).__name__}: {exc}"
     row["wall_time_s"] = time.perf_counter() - t0
@@ -536,17 +593,33 @@ def _fmu_plugin(bundle: dict):
     return FmuBundle()
 
 
-def _sample_task(spec: EnsembleSpec, sample_id: int, bundle_key: str, crash_marker: str | None = None,
-                 crash_sample: int | None = None) -> dict:
-    """One Dask task. ``crash_marker`` / ``crash_sample`` are a test hook: the first attempt at
-    ``crash_sample`` creates the marker file and kills its worker process (``os._exit``)."""
-    if crash_marker is not None and sample_id == crash_sample and not os.path.exists(crash_marker):
+def _sample_task(spec: EnsembleSpec, sample_ids: Sequence[int], bundle_key: str | None,
+                 crash_marker: str | None = None, crash_sample: int | None = None) -> list:
+    """One Dask task: the rows of a chunk of samples. ``bundle_key`` None: no FMUs (the
+    compiled or direct backend). ``crash_marker`` / ``crash_sample`` are a test hook: the first
+    attempt at ``crash_sample`` creates the marker file and kills its worker process
+    (``os._exit``)."""
+    if crash_marker is not None and crash_sample in sample_ids and not os.path.exists(crash_marker):
         Path(crash_marker).write_text(str(os.getpid()), encoding="utf-8")
         os._exit(1)
-    paths = _WORKER_FMUS.get(bundle_key)
-    if paths is None:  # the plugin has not run here: Dask retries the task elsewhere
-        raise RuntimeError(f"worker {os.getpid()}: FMU bundle {bundle_key} not installed")
-    return run_sample(spec, sample_id, paths)
+    paths = {}
+    if bundle_key is not None:
+        paths = _WORKER_FMUS.get(bundle_key)
+        if paths is None:  # the plugin has not run here: Dask retries the task elsewhere
+            raise RuntimeError(f"worker {os.getpid()}: FMU bundle {bundle_key} not installed")
+    return run_samples(spec, list(sample_ids), paths)
+
+
+def chunks(todo: Sequence[int], backend: str, n_workers: int) -> list:
+    """The samples of each Dask task: one per task on the FMU and direct backends (a sample
+    takes seconds there); on the compiled backend about four tasks per worker, so that each
+    task is one batch call of the compiled loop large enough that the scheduler's cost is
+    small, and the workers still share the work evenly."""
+    todo = list(todo)
+    if backend != "compiled" or not todo:
+        return [[i] for i in todo]
+    size = max(1, math.ceil(len(todo) / (4 * max(n_workers, 1))))
+    return [todo[k:k + size] for k in range(0, len(todo), size)]
 
 
 # -- the results file ---------------------------------------------------------------------------
@@ -636,12 +709,16 @@ def run_ensemble(spec: EnsembleSpec, out_dir, *, scheduler: str | None = None, w
         progress(total - len(todo), total)
     if not todo:
         return {"path": path, "done": len(rows), "new": 0, "rows": rows}
+    backend = spec.resolved_backend()
     client, cluster = _connect(scheduler, workers, connect_timeout_s)
     futures = []
     try:
-        with ex.fmu_folder(spec.base.structure.stories, fmu_dir) as fmu_paths:
-            bundle = _fmu_bundle(fmu_paths, spec.base.structure.stories)
-        client.register_plugin(_fmu_plugin(bundle))
+        bundle_key = None
+        if backend == "fmu":
+            with ex.fmu_folder(spec.base.structure.stories, fmu_dir) as fmu_paths:
+                bundle = _fmu_bundle(fmu_paths, spec.base.structure.stories)
+            client.register_plugin(_fmu_plugin(bundle))
+            bundle_key = bundle["key"]
         out_dir.mkdir(parents=True, exist_ok=True)
         header, rows = read_results(path, repair=True)  # again: another run may have written meanwhile
         _check_header(path, header, spec_hash)
@@ -649,24 +726,26 @@ def run_ensemble(spec: EnsembleSpec, out_dir, *, scheduler: str | None = None, w
 
         from .master import package_versions
 
-        futures = [client.submit(_sample_task, spec, i, bundle["key"], _crash_marker, _crash_sample, pure=False,
-                                 retries=retries) for i in todo if i not in rows]
+        n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
+        futures = [client.submit(_sample_task, spec, chunk, bundle_key, _crash_marker, _crash_sample, pure=False,
+                                 retries=retries)
+                   for chunk in chunks([i for i in todo if i not in rows], backend, n_workers)]
         new = 0
         with open(path, "a", encoding="utf-8") as fh:
             if header is None:
                 _append(fh, {"kind": "mr-cosim ensemble", "spec_hash": spec_hash, "spec": spec.to_dict(),
-                             "versions": package_versions()})
+                             "backend": backend, "versions": package_versions()})
             for fut in as_completed(futures):
-                row = fut.result()
-                if row["sample"] in rows:  # cannot happen with one writer; never write a sample twice
-                    continue
-                _append(fh, row)
-                rows[row["sample"]] = row
-                new += 1
-                if progress:
-                    progress(len(rows), total)
-                if on_row:
-                    on_row(row)
+                for row in fut.result():
+                    if row["sample"] in rows:  # cannot happen with one writer; never write a sample twice
+                        continue
+                    _append(fh, row)
+                    rows[row["sample"]] = row
+                    new += 1
+                    if progress:
+                        progress(len(rows), total)
+                    if on_row:
+                        on_row(row)
     finally:
         for fut in futures:
             fut.cancel()

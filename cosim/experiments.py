@@ -86,9 +86,8 @@ def duration_of(s: sc.Scenario, motion) -> float:
     return s.simulation.duration_s if s.simulation.duration_s > 0 else motion.duration_s
 
 
-def run_scenario(s: sc.Scenario, fmu_paths: dict, progress: Optional[Callable] = None):
-    """Run one scenario; return (CoSimResult, metrics.Response or None if the scenario's
-    ``outputs`` leave out signals the metrics need)."""
+def simulation(s: sc.Scenario, fmu_paths: dict) -> tuple:
+    """The scenario's system, not yet run: ``(CoSimulation, duration [s])``."""
     motion = sc.ground_motion(s)
     params = sc.fmu_parameters(s)
     if s.damper.enabled:
@@ -102,13 +101,53 @@ def run_scenario(s: sc.Scenario, fmu_paths: dict, progress: Optional[Callable] =
     sim = CoSimulation(instances(s), ground=motion, parameters=params, backend=s.simulation.backend,
                        fmu_paths=fmu_paths, n_stories=s.structure.stories, step_size_s=s.simulation.step_s,
                        order=s.simulation.order)
-    record = list(s.simulation.outputs) or None
-    result = sim.run(duration_of(s, motion), record=record, decimation=s.simulation.decimation, progress=progress)
+    return sim, duration_of(s, motion)
+
+
+def _with_response(result, s: sc.Scenario) -> tuple:
     try:
         response = response_of(result, s)
     except KeyError:  # the scenario recorded only some outputs: no metrics
         response = None
     return result, response
+
+
+def run_scenario(s: sc.Scenario, fmu_paths: dict, progress: Optional[Callable] = None):
+    """Run one scenario; return (CoSimResult, metrics.Response or None if the scenario's
+    ``outputs`` leave out signals the metrics need)."""
+    sim, duration = simulation(s, fmu_paths)
+    record = list(s.simulation.outputs) or None
+    result = sim.run(duration, record=record, decimation=s.simulation.decimation, progress=progress)
+    return _with_response(result, s)
+
+
+def run_scenarios_compiled(scenarios) -> list:
+    """Run many scenarios of backend ``compiled`` in one call of the compiled loop
+    (:func:`cosim.compiled.run_batch`); for each, ``(CoSimResult, Response or None)`` or the
+    exception its run raised (the others still run). Scenarios with different numbers of
+    stories go in one call per number."""
+    from . import compiled
+
+    prepared, out = {}, [None] * len(scenarios)
+    for i, s in enumerate(scenarios):
+        if s.simulation.backend != "compiled":
+            raise ValueError(f"scenario {s.name!r}: backend {s.simulation.backend!r}, not 'compiled'")
+        try:
+            sim, duration = simulation(s, {})
+            if sim.backend != "compiled":  # no C compiler: the master fell back to direct
+                out[i] = run_scenario(s, {})
+                continue
+            run = compiled.prepare(sim, duration, list(s.simulation.outputs) or None, s.simulation.decimation)
+        except Exception as exc:  # noqa: BLE001 - handed back, see the docstring
+            out[i] = exc
+            continue
+        prepared.setdefault(sim.n_stories, []).append((i, run))
+    for group in prepared.values():
+        results = compiled.run_batch([run for _, run in group], errors="return")
+        for (i, run), data in zip(group, results):
+            out[i] = data if isinstance(data, Exception) else _with_response(compiled.result_of(run, data),
+                                                                             scenarios[i])
+    return out
 
 
 def response_of(result, s: sc.Scenario) -> metrics.Response:

@@ -13,7 +13,8 @@ Example (all keys, with their defaults)::
     step_s = 0.001              # communication step
     duration_s = 0.0            # 0: the length of the ground motion
     order = "gauss-seidel"      # or "jacobi" (one step of delay on the voltage)
-    backend = "fmu"             # or "direct" (same physics in-process, no FMI)
+    backend = "fmu"             # or "direct" (same physics in-process, no FMI), or "compiled"
+                                # (the whole closed loop in C: bit-identical to "direct")
     decimation = 1              # record every n-th step
     outputs = []                # "instance.variable" names; empty: every output
 
@@ -64,10 +65,9 @@ except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib
 
 from . import ground_motions as gm
+from .master import BACKENDS, ORDERS
 
 STRATEGIES = {"passive": 1, "adaptive": 2, "clipped-optimal": 3}
-ORDERS = ("gauss-seidel", "jacobi")
-BACKENDS = ("fmu", "direct")
 SOURCES = ("elcentro", "elcentro-peer", "at2", "csv", "band-limited", "kanai-tajimi")
 
 
