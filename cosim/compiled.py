@@ -380,8 +380,12 @@ def _channels(n: int, instances: Sequence[str]) -> dict:
     return ch
 
 
-def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, decimation: int = 1) -> PreparedRun:
+def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, decimation: int = 1,
+            numpy_blas: bool = True) -> PreparedRun:
     """Check ``sim``'s parameters with the direct adapters and lay the run out for C.
+
+    ``numpy_blas=False``: plain C loops for the matrix-vector products even where numpy's BLAS
+    was found (what the loop does on a numpy without a usable CBLAS).
 
     Raises what the direct backend raises for the same system: ValueError for a bad record
     list, :class:`~cosim.fmi_host.FmuCallError` (``fmi2ExitInitializationMode``) for invalid
@@ -453,7 +457,7 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
             r.ctl_G = run._ptr(G)
         starts = np.array([cu.variables[name].start for name in _controller_outputs()], dtype=float)
         r.ctl_start = run._ptr(starts)
-    r.gemv = _gemv(n)[0]
+    r.gemv = _gemv(n)[0] if numpy_blas else None
     # recording
     channels = _channels(n, list(units))
     cols = []

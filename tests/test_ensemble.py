@@ -184,11 +184,33 @@ def test_only_the_plant_changes(small):
 
 # -- Dask ---------------------------------------------------------------------------------------
 def test_local_cluster_equals_serial_loop_bit_for_bit(small, serial, fmu_dir, tmp_path):
+    assert small.resolved_backend() == "compiled"  # a C compiler is here: "auto" runs the C loop
     report = ensemble.run_ensemble(small, tmp_path, workers=2, fmu_dir=fmu_dir)
     header, rows = stored(report["path"])
     assert header["spec_hash"] == small.spec_hash()
+    assert header["backend"] == "compiled"
     assert sorted(r["sample"] for r in rows) == list(range(8))
     assert {r["sample"]: comparable(r) for r in rows} == serial
+
+
+def test_fmu_backend_on_the_cluster_equals_the_compiled_rows(small, serial, fmu_dir, tmp_path):
+    """The FMUs on Dask workers (the worker plugin path) give the rows of the compiled loop,
+    bit for bit: the compiled loop is bit-identical to the direct backend, and the direct
+    backend to the FMUs (tests/test_compiled.py, tests/test_master.py)."""
+    import dataclasses
+
+    on_fmus = dataclasses.replace(small, backend="fmu")
+    assert on_fmus.spec_hash() != small.spec_hash()  # results of two backends never share a file
+    report = ensemble.run_ensemble(on_fmus, tmp_path, workers=2, fmu_dir=fmu_dir)
+    header, rows = stored(report["path"])
+    assert header["backend"] == "fmu"
+    assert {r["sample"]: comparable(r) for r in rows} == serial
+
+
+def test_compiled_chunks_are_four_per_worker_and_cover_every_sample():
+    assert ensemble.chunks(range(40), "compiled", 2) == [list(range(k, k + 5)) for k in range(0, 40, 5)]
+    assert ensemble.chunks([3, 1, 2], "fmu", 2) == [[3], [1], [2]]
+    assert sum(ensemble.chunks(range(7), "compiled", 3), []) == list(range(7))
 
 
 def test_killed_worker_is_retried_without_loss_or_duplicate(small, serial, fmu_dir, cluster, tmp_path):

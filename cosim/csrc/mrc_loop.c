@@ -42,6 +42,7 @@ typedef struct {
     double z, y, u;          /* LuGre: z, 0, the clipped voltage; Bouc-Wen: z, y, u */
     double clip_count;
     double xd_prev, dt_prev; /* Bouc-Wen linear hold */
+    double force;            /* the last force evaluated (0 before the first) */
 } damper_t;
 
 static void damper_init(damper_t *d, const mrc_run *r) {
@@ -54,20 +55,23 @@ static void damper_init(damper_t *d, const mrc_run *r) {
     d->linear_hold = r->bw_linear_hold;
 }
 
-/* LuGreDamper.force_N / SpencerBoucWenDamper.force_N (inputs finite: the caller checks) */
-static double damper_force(const damper_t *d, double x, double xd, double v) {
+/* LuGreDamper.force_N / SpencerBoucWenDamper.force_N; with a non-finite input the previous
+ * force (DirectMRDamper._eval_force keeps it) */
+static double damper_force(damper_t *d, double x, double xd, double v) {
     const double *p = d->p;
+    if (!(isfinite(x) && isfinite(xd) && isfinite(v))) return d->force;
     if (d->model == MRC_LOOP_LUGRE) {
         double z = d->z;
         if (!(0.0 <= v && v <= d->vmax)) v = v < 0.0 ? 0.0 : d->vmax;
-        return ((p[0] + p[1] * v) * z + p[2] * (xd - p[5] * fabs(xd) * z) + (p[3] + p[4] * v) * xd);
+        d->force = ((p[0] + p[1] * v) * z + p[2] * (xd - p[5] * fabs(xd) * z) + (p[3] + p[4] * v) * xd);
     } else {
         double u = d->u;
         double c0 = p[0] + p[1] * u;
         double c1 = p[3] + p[4] * u;
         double yd = ((p[7] + p[8] * u) * d->z + c0 * xd + p[2] * (x - d->y)) / (c0 + c1);
-        return c1 * yd + p[5] * x;
+        d->force = c1 * yd + p[5] * x;
     }
+    return d->force;
 }
 
 /* LuGreDamper.step (inputs finite, h > 0) */
@@ -232,9 +236,11 @@ static int fail_at(mrc_run *r, int unit, int kind, int index, double t, double v
     return 1;
 }
 
-/* ShearFrame.outputs(force): y = Y z with z[2n + 1] = force */
+/* DirectShearFrame._refresh: y = Y z with z[2n + 1] = force; a non-finite force is not
+ * applied (the outputs are those of the state with the force input as it was before: what the
+ * direct adapter keeps from its previous refresh at this state) */
 static void structure_outputs(loop_t *L, double force) {
-    L->z[L->n2 + 1] = force;
+    if (isfinite(force)) L->z[L->n2 + 1] = force;
     mrc_matvec(L->r->gemv, 4 * L->n, L->nz, L->r->ymat, L->z, L->yv);
 }
 
