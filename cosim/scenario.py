@@ -54,6 +54,7 @@ Example (all keys, with their defaults)::
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -63,6 +64,8 @@ try:
     import tomllib
 except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib
+
+import numpy as np
 
 from . import ground_motions as gm
 from .master import BACKENDS, ORDERS
@@ -306,8 +309,12 @@ def from_dict(data: dict, origin: str = "scenario", name: str = "scenario", base
 
 
 def ground_motion(s: Scenario) -> gm.GroundMotion:
-    """The scenario's ground motion, scaled."""
+    """The scenario's ground motion, scaled. A random motion is generated once per distinct
+    ``[ground_motion]`` table and kept (GroundMotion is frozen): a study runs each motion for
+    many strategies and parameter sets."""
     g = s.ground_motion
+    if g.source in ("band-limited", "kanai-tajimi"):
+        return _random_motion(g)
     if g.source == "elcentro":
         record = gm.elcentro("chopra")
     elif g.source == "elcentro-peer":
@@ -316,13 +323,20 @@ def ground_motion(s: Scenario) -> gm.GroundMotion:
         record = gm.read_at2(Path(s.base_dir) / g.path)
     elif g.source == "csv":
         record = gm.read_csv(Path(s.base_dir) / g.path, units=g.units)
-    elif g.source == "band-limited":
-        return gm.band_limited_white_noise(g.duration_s, g.dt_s, g.f_low_hz, g.f_high_hz,
-                                           g.rms_m_per_s2 * g.amplitude_scale, g.seed)
-    else:
-        return gm.kanai_tajimi(g.duration_s, g.dt_s, g.omega_g_rad_per_s, g.zeta_g,
-                               g.rms_m_per_s2 * g.amplitude_scale, g.seed)
     return record.scaled(time_scale=g.time_scale, amplitude_scale=g.amplitude_scale)
+
+
+@functools.lru_cache(maxsize=256)
+def _random_motion(g: GroundMotionSpec) -> gm.GroundMotion:
+    if g.source == "band-limited":
+        m = gm.band_limited_white_noise(g.duration_s, g.dt_s, g.f_low_hz, g.f_high_hz,
+                                        g.rms_m_per_s2 * g.amplitude_scale, g.seed)
+    else:
+        m = gm.kanai_tajimi(g.duration_s, g.dt_s, g.omega_g_rad_per_s, g.zeta_g,
+                            g.rms_m_per_s2 * g.amplitude_scale, g.seed)
+    if isinstance(m.accel_m_per_s2, np.ndarray):
+        m.accel_m_per_s2.flags.writeable = False  # shared by every caller: read-only
+    return m
 
 
 def fmu_parameters(s: Scenario) -> dict:

@@ -7,6 +7,7 @@ structure) is fixed when the FMU is built.
 """
 
 import dataclasses
+import functools
 import math
 
 from pythonfmu import Fmi2Slave
@@ -145,6 +146,12 @@ def input_names(n_stories: int) -> list:
 
 def variable_table(n_stories: int) -> list:
     """The FMU's variables, in value-reference order (the one place each is described)."""
+    return list(_variable_table(n_stories))
+
+
+@functools.lru_cache(maxsize=None)
+def _variable_table(n_stories: int) -> tuple:
+    """:func:`variable_table`, built once (per number of stories) and shared: VarSpec is frozen."""
     V = fmi.VarSpec
     cfg = default_config(n_stories)
     floors = range(1, n_stories + 1)
@@ -196,7 +203,7 @@ def variable_table(n_stories: int) -> list:
         V("sensor_saturation_count", "output", "1",
           "Number of measurements saturated to the sensor ranges so far [-]", type="Integer"),
     ]
-    return table
+    return tuple(table)
 
 
 class MRController(Fmi2Slave):

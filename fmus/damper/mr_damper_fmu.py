@@ -6,6 +6,7 @@ the benchmark). Both models' parameters are exposed; the defaults are the preset
 ``lugre_fit_spencer`` and ``spencer1997``.
 """
 
+import functools
 import math
 
 from pythonfmu import Fmi2Slave
@@ -74,6 +75,12 @@ INPUTS = ("displacement", "velocity", "voltage")
 
 def variable_table() -> list:
     """The FMU's variables, in value-reference order (the one place each is described)."""
+    return list(_variable_table())
+
+
+@functools.lru_cache(maxsize=None)
+def _variable_table() -> tuple:
+    """:func:`variable_table`, built once (per number of stories) and shared: VarSpec is frozen."""
     V = fmi.VarSpec
     lugre = dm.params_to_dict(dm.PRESETS["lugre_fit_spencer"])
     bouc_wen = dm.params_to_dict(dm.PRESETS["spencer1997"])
@@ -105,7 +112,7 @@ def variable_table() -> list:
         V("voltage_clip_count", "output", "1",
           "Number of steps whose commanded voltage was outside [0, v_max] and was clipped [-]", type="Integer"),
     ]
-    return table
+    return tuple(table)
 
 
 class MRDamper(Fmi2Slave):

@@ -5,6 +5,8 @@ fixed when the FMU is built (``mr-cosim build --stories N``, default 3) and read
 ``resources/build_options.json``.
 """
 
+import functools
+
 from pythonfmu import Fmi2Slave
 
 from fmus import _fmu_support as fmi
@@ -15,6 +17,12 @@ DEFAULT_STEP_S = 1e-3
 
 def variable_table(n_stories: int) -> list:
     """The FMU's variables, in value-reference order (the one place each is described)."""
+    return list(_variable_table(n_stories))
+
+
+@functools.lru_cache(maxsize=None)
+def _variable_table(n_stories: int) -> tuple:
+    """:func:`variable_table`, built once (per number of stories) and shared: VarSpec is frozen."""
     defaults = sfm.default_params(n_stories)
     source = ("Dyke et al. (1996) 3-story model" if n_stories == 3
               else "uniform frame with the Dyke et al. (1996) upper-story values")
@@ -43,7 +51,7 @@ def variable_table(n_stories: int) -> list:
     table += [V(f"drift[{i}]", "output", "m",
                 f"Inter-story drift of story {i}: displacement[{i}] - displacement[{i - 1}] (floor 0 = ground)")
               for i in floors]
-    return table
+    return tuple(table)
 
 
 class ShearFrame(Fmi2Slave):

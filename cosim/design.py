@@ -1,0 +1,146 @@
+"""The design objective: how well one controller parameter set does on a set of ground motions.
+
+An *evaluation* runs one strategy with one set of MRController.fmu parameters on every motion of
+a list and scores it against the uncontrolled structure on the same motions::
+
+    score = mean over motions of ( mean over floors of peak |xa''_i| / uncontrolled peak
+                                 + mean over floors of RMS xa''_i / uncontrolled RMS ) / 2
+
+(peak and RMS of the absolute floor accelerations; RMS is the normed value of
+:func:`cosim.metrics.normed_value`, trapezoid rule over the run, as in the summary tables).
+Lower is better; 1 is the uncontrolled structure.
+
+Every run of an evaluation goes to the compiled closed loop in one batch call
+(:func:`cosim.experiments.run_scenarios_compiled`), many evaluations in one call where given
+together (:func:`evaluate_many`): what a design study or a Dask worker calls with a chunk of
+parameter sets. The uncontrolled runs are made once per motion and kept (:func:`references`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from typing import Mapping, Optional, Sequence
+
+import numpy as np
+
+from . import experiments as ex
+from . import metrics
+from . import scenario as sc
+
+__all__ = ["TRAINING_MOTIONS", "Evaluation", "references", "evaluate_many", "evaluate"]
+
+#: The default training motions: El Centro 1940 NS compressed five times (6.24 s) and the
+#: band-limited random motion of ``mr-cosim compare`` (10 s, seed 1).
+TRAINING_MOTIONS = (("El Centro", {"source": "elcentro"}), ("random", dict(ex.RANDOM_MOTION)))
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One parameter set's result: ``score`` (see the module docstring; ``inf`` if a run
+    failed), per motion ``{label: {"peak": [ratio per floor], "rms": [...], "peak_force_N"}}``
+    and ``error`` (the first failed run's message, else "")."""
+
+    score: float
+    motions: dict
+    error: str = ""
+
+
+def _motion_scenario(base: sc.Scenario, motion: Mapping) -> sc.Scenario:
+    g = dict(motion)
+    return base.replace(ground_motion=g) if g else base
+
+
+def _accel_outputs(n: int, with_damper: bool) -> tuple:
+    return tuple(f"structure.absolute_acceleration[{i}]" for i in range(1, n + 1)) + (
+        ("damper.force",) if with_damper else ())
+
+
+def _floor_stats(result, n: int) -> tuple:
+    t = np.asarray(result.time)
+    acc = [np.asarray(result[f"structure.absolute_acceleration[{i}]"]) for i in range(1, n + 1)]
+    return [float(np.max(np.abs(a))) for a in acc], [float(metrics.normed_value(t, a)) for a in acc]
+
+
+_REFERENCES: dict = {}
+
+
+def _reference(base: sc.Scenario, motion: Mapping) -> tuple:
+    key = json.dumps([base.replace(controller=sc.Controller()).to_dict(), dict(motion)], sort_keys=True, default=list)
+    if key not in _REFERENCES:
+        _REFERENCES[key] = _uncontrolled(base, motion)
+    return _REFERENCES[key]
+
+
+def _uncontrolled(base: sc.Scenario, motion: Mapping) -> tuple:
+    s = _motion_scenario(base, motion)
+    n = s.structure.stories
+    s = s.replace(damper={"enabled": False},
+                  simulation={"outputs": _accel_outputs(n, False), "backend": base.simulation.backend})
+    if s.simulation.backend == "compiled":
+        (out,) = ex.run_scenarios_compiled([s])
+        if isinstance(out, Exception):
+            raise out
+        result = out[0]
+    else:
+        result, _ = ex.run_scenario(s, {})
+    return _floor_stats(result, n)
+
+
+def references(base: sc.Scenario, motions: Sequence) -> dict:
+    """{label: (peak per floor, RMS per floor)} of the uncontrolled structure (kept per motion)."""
+    return {label: _reference(base, m) for label, m in motions}
+
+
+def evaluate_many(base: sc.Scenario, strategy: str, parameter_sets: Sequence[Mapping[str, float]],
+                  motions: Sequence = TRAINING_MOTIONS) -> list:
+    """One :class:`Evaluation` per parameter set (MRController.fmu names, added to the base
+    scenario's ``[controller.parameters]``), all runs in one batch of the compiled loop when the
+    base scenario's backend is ``compiled`` (else one run at a time on its backend)."""
+    if strategy not in sc.STRATEGIES:
+        raise ValueError(f"strategy = {strategy!r}: expected one of {list(sc.STRATEGIES)}")
+    n = base.structure.stories
+    refs = references(base, motions)
+    scenarios = []
+    for params in parameter_sets:
+        for label, m in motions:
+            s = _motion_scenario(base, m).replace(
+                controller={"strategy": strategy, "parameters": {**base.controller.parameters, **params}},
+                simulation={"outputs": _accel_outputs(n, True)})
+            scenarios.append(sc.validate(s, f"evaluation of {strategy}"))
+    if base.simulation.backend == "compiled":
+        outcomes = ex.run_scenarios_compiled(scenarios)
+    else:
+        outcomes = []
+        for s in scenarios:
+            try:
+                outcomes.append(ex.run_scenario(s, {}))
+            except Exception as exc:  # noqa: BLE001 - a failed run scores inf, see Evaluation
+                outcomes.append(exc)
+    out = []
+    it = iter(outcomes)
+    for _ in parameter_sets:
+        per, total, error = {}, 0.0, ""
+        for label, _m in motions:
+            got = next(it)
+            if isinstance(got, Exception):
+                error = error or f"{label}: {type(got).__name__}: {got}"
+                continue
+            result = got[0]
+            peaks, rms = _floor_stats(result, n)
+            pu, ru = refs[label]
+            pr = [p / q for p, q in zip(peaks, pu)]
+            rr = [p / q for p, q in zip(rms, ru)]
+            per[label] = {"peak": pr, "rms": rr,
+                          "peak_force_N": float(np.max(np.abs(np.asarray(result["damper.force"]))))}
+            total += (sum(pr) / n + sum(rr) / n) / 2.0
+        score = math.inf if error else total / len(motions)
+        out.append(Evaluation(score, per, error))
+    return out
+
+
+def evaluate(base: sc.Scenario, strategy: str, parameters: Optional[Mapping[str, float]] = None,
+             motions: Sequence = TRAINING_MOTIONS) -> Evaluation:
+    """One parameter set (see :func:`evaluate_many`)."""
+    return evaluate_many(base, strategy, [dict(parameters or {})], motions)[0]
