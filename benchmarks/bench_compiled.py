@@ -117,8 +117,8 @@ def shipped_ensemble(repeats):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--evaluations", type=int, default=240)
-    ap.add_argument("--chunk", type=int, default=20)
+    ap.add_argument("--evaluations", type=int, default=480)
+    ap.add_argument("--chunk", type=int, default=60)
     ap.add_argument("--fmus", type=Path, default=None)
     args = ap.parse_args()
     print(f"compiled loop products: {compiled.blas_source(3)}")

@@ -3,7 +3,8 @@
 ``mr-cosim ensemble SPEC.toml`` runs many *samples*. A sample is one sampled plant (story
 masses, stiffnesses and damping of the ShearFrame scattered around the nominal structure; the
 plant damper's parameters scattered around their preset) and one sampled ground motion, and it
-is run for every strategy of the spec, each run the full three-FMU co-simulation (FMU backend).
+is run for every strategy of the spec: on the compiled closed loop (a chunk of samples per Dask
+task, one batch call each) or through the three FMUs (a sample per task), as ``backend`` says.
 The controller keeps its nominal model (the Dyke 1996 structure, the LuGre fit of the damper):
 only the plant changes, so the ensemble measures what each strategy loses when its model is
 wrong. Every strategy sees the identical samples (paired comparison).
@@ -23,6 +24,8 @@ Spec file (TOML, every key below; unknown keys and bad values are one-line
                                 # "uncontrolled" is always run (the J criteria need it)
     scenario = "default"        # base scenario: shipped name or path relative to this file
     duration_s = 0.0            # > 0: simulate only this long; 0: the whole motion
+    backend = "auto"            # "compiled" (the C closed loop), "fmu" (the FMUs), "direct";
+                                # "auto": compiled where a C compiler is found, else fmu
 
     [structure]                 # relative scatter of every story's parameters (0: none)
     distribution = "uniform"    # "uniform": factor 1 + r U(-1, 1), r < 1;

@@ -17,7 +17,8 @@ integer step counter, ``t_k = k h`` (never an accumulated sum), with
 
 * backend ``"fmu"``: one :class:`~cosim.fmi_host.FmuInstance` (fmpy) per instance, parameters set
   in initialisation mode; or backend ``"direct"``: the same physics in-process, without FMI
-  (:mod:`cosim.direct`), the baseline of the speed benchmark;
+  (:mod:`cosim.direct`), the baseline of the speed benchmark; or backend ``"compiled"``: the
+  benchmark system's whole loop in C (:mod:`cosim.compiled`), bit-identical to ``"direct"``;
 * order ``"gauss-seidel"`` (default) or ``"jacobi"``, see :class:`CoSimulation`.
 
 The direct feedthrough of each output (``ModelStructure/Outputs`` of each modelDescription for
@@ -684,7 +685,9 @@ class CoSimulation:
     fixed_inputs : mapping, optional
         ``{"instance.input": value}`` for inputs that no connection drives; set once, in
         initialisation mode. Other unconnected inputs keep their start values.
-    backend : "fmu" or "direct"
+    backend : "fmu", "direct" or "compiled"
+        ``"compiled"`` runs only the benchmark system (:func:`cosim.compiled.check_system` says
+        why not otherwise); without a C compiler it warns once and runs ``"direct"``.
     fmu_paths : mapping, optional
         Model name -> ``.fmu`` path (FMU backend), e.g. ``{"ShearFrame": ".../ShearFrame.fmu"}``.
     n_stories : int, optional
