@@ -121,8 +121,8 @@ __all__ = [
 RESULTS_FILE = "samples.jsonl"
 DISTRIBUTIONS = ("uniform", "lognormal")
 PLANTS = ("spencer1997", "lugre_fit_spencer")
-RECORD_SOURCES = ("elcentro", "elcentro-peer", "at2", "csv")
 RANDOM_SOURCES = ("band-limited", "kanai-tajimi")
+RECORD_SOURCES = tuple(s for s in sc.SOURCES if s not in RANDOM_SOURCES)
 STRATEGY_KEYS = tuple(key for key, _, _ in ex.COMPARE_CASES)
 #: ``backend`` of a spec: "auto" is "compiled" where a C compiler is found, else "fmu"
 ENSEMBLE_BACKENDS = ("auto",) + sc.BACKENDS

@@ -36,11 +36,14 @@ Example (all keys, with their defaults)::
     [controller.parameters]     # optional overrides, MRController.fmu names: "reference.zeta" = 0.5
 
     [ground_motion]
-    source = "elcentro"         # "elcentro", "elcentro-peer", "at2", "csv", "band-limited", "kanai-tajimi"
+    source = "elcentro"         # "elcentro", "elcentro-peer", the shipped PEER records "taft1952",
+                                # "lomaprieta1989", "chichi1999", "northridge1994", "at2", "csv",
+                                # "band-limited", "kanai-tajimi"
     path = ""                   # for "at2" / "csv" (relative to the scenario file)
     units = "g"                 # for "csv": "g", "m/s2", "cm/s2"
     time_scale = 0.2            # 0.2 = compressed five times (the benchmark's time scaling)
-    amplitude_scale = 1.0
+    pga_g = 0.0                 # records: > 0 scales the record to this peak [g] first; 0: as recorded
+    amplitude_scale = 1.0       # times this
     duration_s = 30.0           # random motions
     dt_s = 0.001                # random motions: sample step
     f_low_hz = 0.5              # band-limited
@@ -71,7 +74,7 @@ from . import ground_motions as gm
 from .master import BACKENDS, ORDERS
 
 STRATEGIES = {"passive": 1, "adaptive": 2, "clipped-optimal": 3}
-SOURCES = ("elcentro", "elcentro-peer", "at2", "csv", "band-limited", "kanai-tajimi")
+SOURCES = ("elcentro", "elcentro-peer") + tuple(gm.RECORDS) + ("at2", "csv", "band-limited", "kanai-tajimi")
 
 
 class ScenarioError(ValueError):
@@ -117,6 +120,7 @@ class GroundMotionSpec:
     path: str = ""
     units: str = "g"
     time_scale: float = 0.2
+    pga_g: float = 0.0
     amplitude_scale: float = 1.0
     duration_s: float = 30.0
     dt_s: float = 1e-3
@@ -264,6 +268,10 @@ def validate(s: Scenario, origin: str = "scenario") -> Scenario:
         raise _fail(w, "units", g.units, f"expected one of {sorted(gm.UNIT_FACTORS_TO_M_PER_S2)}")
     for key in ("time_scale", "amplitude_scale", "duration_s", "dt_s", "rms_m_per_s2", "omega_g_rad_per_s", "zeta_g"):
         _positive(w, key, getattr(g, key), strict=(key != "amplitude_scale"))
+    _positive(w, "pga_g", g.pga_g, strict=False)
+    if g.pga_g > 0 and g.source in ("band-limited", "kanai-tajimi"):
+        raise _fail(w, "pga_g", g.pga_g, f"scales a record; a random motion is scaled by rms_m_per_s2 "
+                    f"(source = {g.source!r})")
     _positive(w, "f_low_hz", g.f_low_hz, strict=False)
     if not g.f_low_hz < g.f_high_hz:
         raise _fail(w, "f_high_hz", g.f_high_hz, f"must be > f_low_hz = {g.f_low_hz!r}")
@@ -319,11 +327,16 @@ def ground_motion(s: Scenario) -> gm.GroundMotion:
         record = gm.elcentro("chopra")
     elif g.source == "elcentro-peer":
         record = gm.elcentro("peer")
+    elif g.source in gm.RECORDS:
+        record = gm.record(g.source)
     elif g.source == "at2":
         record = gm.read_at2(Path(s.base_dir) / g.path)
     elif g.source == "csv":
         record = gm.read_csv(Path(s.base_dir) / g.path, units=g.units)
-    return record.scaled(time_scale=g.time_scale, amplitude_scale=g.amplitude_scale)
+    factor = g.amplitude_scale
+    if g.pga_g > 0:
+        factor *= g.pga_g * gm.STANDARD_GRAVITY_M_PER_S2 / record.pga_m_per_s2
+    return record.scaled(time_scale=g.time_scale, amplitude_scale=factor)
 
 
 @functools.lru_cache(maxsize=256)

@@ -563,3 +563,37 @@ def test_kanai_tajimi_deterministic_and_bad_arguments():
     ]:
         with pytest.raises(ValueError, match=message):
             kanai_tajimi(*args)
+
+
+# -- the further shipped PEER records ---------------------------------------------------------------
+@pytest.mark.parametrize("name, npts, dt, pga_g", [
+    ("taft1952", 5435, 0.01, 0.1589),
+    ("lomaprieta1989", 7930, 0.005, 0.2771),
+    ("chichi1999", 18000, 0.005, 0.4473),
+    ("northridge1994", 8773, 0.005, 0.9234),
+])
+def test_shipped_peer_records_match_their_provenance_table(name, npts, dt, pga_g):
+    """NPTS, DT and PGA as listed in cosim/data/ground_motions/README.md (from the records'
+    source table); the PGA is published to 4 digits: half a unit of the last digit."""
+    from cosim import ground_motions as gmod
+
+    rec = gmod.record(name)
+    assert rec.n_samples == npts
+    assert rec.dt_s == dt
+    assert abs(rec.pga_m_per_s2 / gmod.STANDARD_GRAVITY_M_PER_S2 - pga_g) <= 0.5e-4
+    assert "PEER NGA-West2" in rec.source and "Ancheta" in rec.source
+
+
+def test_a_scenario_scales_a_record_to_a_peak_and_compresses_it():
+    from cosim import ground_motions as gmod
+    from cosim import scenario as scn
+
+    s = scn.validate(scn.Scenario().replace(ground_motion={"source": "northridge1994", "pga_g": 0.3188,
+                                                           "amplitude_scale": 0.5}))
+    m = scn.ground_motion(s)
+    rec = gmod.record("northridge1994")
+    assert m.dt_s == pytest.approx(0.2 * rec.dt_s, rel=1e-15)  # one rounding of dt * 0.2
+    # scaled exactly to 0.5 * 0.3188 g: one product per sample, a few ulps
+    assert m.pga_m_per_s2 == pytest.approx(0.5 * 0.3188 * gmod.STANDARD_GRAVITY_M_PER_S2, rel=1e-14)
+    with pytest.raises(scn.ScenarioError, match="pga_g"):
+        scn.validate(scn.Scenario().replace(ground_motion={"source": "band-limited", "pga_g": 0.3}))
