@@ -207,6 +207,39 @@ def cmd_ensemble(args) -> int:
     return 0
 
 
+def cmd_tune(args) -> int:
+    import dataclasses
+
+    from tqdm import tqdm
+
+    from . import tune
+
+    spec = tune.load_study(args.spec)
+    if args.budget is not None:
+        if args.budget < 2 * spec.population:
+            raise tune.StudyError(f"--budget {args.budget}: expected at least 2 * population = {2 * spec.population}")
+        spec = dataclasses.replace(spec, budget=args.budget)
+    out = Path(args.out) if args.out else DEFAULT_RESULTS / f"tune_{spec.name}"
+    bar = tqdm(total=1, desc=f"tune {spec.name}", unit="eval", disable=None, mininterval=0.5)
+
+    def progress(done, total):
+        bar.total = total
+        bar.update(done - bar.n)
+
+    try:
+        summary = tune.run_study(spec, out, scheduler=args.scheduler, workers=args.workers, progress=progress)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"interrupted: the evaluations so far are in {out / tune.EVALUATIONS_FILE}; run the same command "
+              "again to resume", file=sys.stderr)
+        return 130
+    bar.close()
+    print((out / "summary.md").read_text(encoding="utf-8"))
+    for f in summary["files"]:
+        print(f"wrote {f}")
+    return 0
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mr-cosim",
@@ -275,6 +308,15 @@ def make_parser() -> argparse.ArgumentParser:
                    help="override the spec's backend (default: the spec's; 'auto': compiled where a C compiler "
                         "is found, else fmu)")
     p.set_defaults(func=cmd_ensemble)
+
+    p = sub.add_parser("tune", help="design study: every strategy tuned by differential evolution with equal "
+                                    "budgets, chosen on validation motions, judged on test motions")
+    p.add_argument("spec", help="study spec (TOML), or a shipped one by name: default")
+    p.add_argument("--budget", type=int, help="evaluations per strategy (default: the spec's)")
+    p.add_argument("--out", help="output folder (default: results/tune_<name>); a rerun resumes")
+    p.add_argument("--scheduler", help="address of a running Dask scheduler (default: a local cluster)")
+    p.add_argument("--workers", type=int, help="workers of the local cluster (default: one per core; 1: in-process)")
+    p.set_defaults(func=cmd_tune)
     return parser
 
 

@@ -1,0 +1,616 @@
+"""Design studies: every strategy tuned by one optimizer on equal terms, judged on held-out motions.
+
+``mr-cosim tune SPEC [--budget N] [--out DIR] [--scheduler ADDR] [--workers N]`` tunes each
+strategy of a study spec with the same optimizer and the same number of evaluations, then
+chooses each strategy's design by its score on validation motions and reports it, beside the
+shipped defaults, on training, validation and test motions.
+
+The optimizer: ``scipy.optimize.differential_evolution`` (well kept, derivative-free, global,
+bounded, seeded; it takes a whole population per generation, which is what a batch of compiled
+closed-loop runs wants: ``vectorized=True`` hands each generation to :func:`_Evaluator`, which
+runs it in chunks on Dask or in-process). Every strategy gets the same population size ``P``
+and the same number of generations, ``budget // P - 1``, so exactly ``P * (budget // P)``
+evaluations each (an initial Latin hypercube of ``P`` points, seeded; no polishing step, no
+early stop: ``tol = atol = 0``). Parameters spanning decades are searched in log10 coordinates.
+
+One evaluation = one parameter set of one strategy on every training motion, scored by
+:mod:`cosim.design` (``objective = "peak+rms"``, the default: the mean over motions of (mean
+over floors of peak / uncontrolled peak + mean over floors of RMS / uncontrolled RMS) / 2;
+``"peak"`` or ``"rms"`` alone). An optional constraint ``max_peak_force_N``: a design whose peak
+damper force exceeds it on a training motion scores ``PENALTY`` plus the relative excess. A run
+that fails (e.g. a parameter set the controller refuses) scores ``PENALTY`` + 1.
+
+Guard against over-fitting: the optimizer sees only the training motions. Of each strategy's
+``candidates`` best distinct training designs, the one with the lowest *validation* score is
+chosen; the test motions are scored only for the chosen designs and the defaults, and no choice
+looks at them.
+
+Output (``--out DIR``, default ``results/tune_<name>``): ``evaluations.jsonl`` (a header with the
+spec and its hash, then one line per evaluation, appended and fsynced as they finish; a rerun of
+the same spec replays the optimizer from these lines without re-running them and goes on, so an
+interrupted study resumes to the result of an uninterrupted one; another spec in the same folder
+is refused), ``best_parameters.toml`` (one table per strategy keyed by MRController.fmu
+parameter names: paste one into a scenario's ``[controller.parameters]``), ``summary.md`` and
+``summary.json`` (default against tuned, per phase and per motion), ``convergence.png``.
+
+Spec file (TOML; unknown keys and bad values are one-line :class:`StudyError` naming the file
+and the key, before anything is written)::
+
+    name = "default"
+    seed = 2026                 # the optimizer's seed
+    budget = 1200               # evaluations per strategy (--budget overrides)
+    population = 40             # the optimizer's population, the same for every strategy
+    candidates = 5              # best training designs scored on the validation motions
+    scenario = "default"        # base scenario (shipped name or path); backend "compiled" is used
+    objective = "peak+rms"      # or "peak", "rms"
+    max_peak_force_N = 0.0      # > 0: the constraint above
+    strategies = ["passive", "clipped-optimal", "adaptive"]
+
+    [[train]]                   # motions: a label and [ground_motion] keys of a scenario
+    label = "El Centro"
+    source = "elcentro"
+    [[validation]]
+    ...
+    [[test]]
+    ...
+
+    [space.adaptive]            # MRController.fmu parameter = [low, high, "log" or "linear"];
+    "reference.omega" = [0.1, 300.0, "log"]
+    "identification.Gamma[*]" = [1e-4, 1.9, "log"]   # [*]: every entry, as a factor on its default
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python < 3.11
+    import tomli as tomllib
+
+from . import design
+from . import scenario as sc
+
+__all__ = ["StudyError", "Dimension", "StudySpec", "load_study", "study_from_dict", "shipped_studies",
+           "optimize", "run_study", "PENALTY", "EVALUATIONS_FILE"]
+
+EVALUATIONS_FILE = "evaluations.jsonl"
+OBJECTIVES = ("peak+rms", "peak", "rms")
+PENALTY = 10.0
+_SCALES = ("log", "linear")
+_PHASES = ("train", "validation", "test")
+
+
+class StudyError(ValueError):
+    """A study spec that cannot run: names the file, the key, the value and what was expected."""
+
+
+def _fail(where, key, value, expected) -> StudyError:
+    return StudyError(f"{where}: {key} = {value!r}: {expected}")
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One searched parameter: an MRController.fmu parameter, or ``group[*]`` (every entry of a
+    vector parameter, as a factor on its default), between ``low`` and ``high``."""
+
+    name: str
+    low: float
+    high: float
+    log: bool
+
+    @property
+    def bounds(self) -> tuple:
+        """The optimizer's coordinates: log10 of the value for a log dimension."""
+        return (math.log10(self.low), math.log10(self.high)) if self.log else (self.low, self.high)
+
+    def value(self, u: float) -> float:
+        return 10.0 ** u if self.log else float(u)
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    name: str
+    seed: int
+    budget: int
+    population: int
+    candidates: int
+    base: sc.Scenario
+    base_name: str
+    objective: str
+    max_peak_force_N: float
+    strategies: tuple
+    train: tuple        # ((label, {ground_motion changes}), ...)
+    validation: tuple
+    test: tuple
+    spaces: tuple       # ((strategy, (Dimension, ...)), ...)
+    origin: str = "spec"
+
+    def space(self, strategy: str) -> tuple:
+        return dict(self.spaces)[strategy]
+
+    def motions(self, phase: str) -> tuple:
+        return getattr(self, phase)
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["base"] = self.base.to_dict()
+        d.pop("origin")
+        return d
+
+    def spec_hash(self) -> str:
+        """sha256 of the canonical spec and of the package's physics (``build.package_hash``)."""
+        from . import build
+
+        text = json.dumps({"spec": self.to_dict(), "fmus": build.package_hash()}, sort_keys=True, default=list)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# ---------------------------------------------------------------------------------------------
+# The spec
+# ---------------------------------------------------------------------------------------------
+def shipped_studies() -> dict:
+    """Name -> path of the study specs shipped with the package (``cosim/data/studies``)."""
+    folder = Path(__file__).resolve().parent / "data" / "studies"
+    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
+
+
+def load_study(path) -> StudySpec:
+    """Read and check a study spec, or a shipped one by name (``default``)."""
+    p = Path(path)
+    if not p.is_file() and p.suffix == "" and str(p) in shipped_studies():
+        p = shipped_studies()[str(p)]
+    if not p.is_file():
+        raise StudyError(f"{p}: no such study spec (shipped specs: {', '.join(shipped_studies())})")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise StudyError(f"{p}: not valid TOML: {exc}") from None
+    return study_from_dict(data, origin=str(p), name=p.stem, base_dir=str(p.parent))
+
+
+def _int(where, key, value, low):
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise _fail(where, key, value, f"expected an integer >= {low}")
+    return value
+
+
+def _keys(where, table, allowed):
+    if not isinstance(table, dict):
+        raise _fail(where, "table", table, "expected a table")
+    for k in table:
+        if k not in allowed:
+            raise StudyError(f"{where}: unknown key {k!r}; expected one of {sorted(allowed)}")
+
+
+def _controller_parameters(n: int) -> dict:
+    """MRController.fmu parameter name -> start value."""
+    from fmus.controller import mr_controller_fmu as ctl
+
+    return {v.name: v.start for v in ctl.variable_table(n) if v.causality == "parameter"}
+
+
+def _dimension(where, name, value, known: dict) -> Dimension:
+    key = f"{name!r}"
+    if name.endswith("[*]"):
+        stem = name[:-3]
+        if not any(k.startswith(stem + "[") for k in known):
+            raise StudyError(f"{where}: unknown parameter group {key}: no MRController.fmu parameter {stem}[i]")
+    elif name not in known:
+        close = sorted(k for k in known if k.split(".")[-1] == name.split(".")[-1])
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise StudyError(f"{where}: unknown parameter {key}{hint}")
+    if (not isinstance(value, list) or len(value) != 3 or not isinstance(value[2], str)
+            or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value[:2])):
+        raise _fail(where, key, value, 'expected [low, high, "log" or "linear"]')
+    low, high, scale = float(value[0]), float(value[1]), value[2]
+    if scale not in _SCALES:
+        raise _fail(where, key, value, f"the scale must be one of {list(_SCALES)}")
+    if not (math.isfinite(low) and math.isfinite(high)):
+        raise _fail(where, key, value, "the bounds must be finite")
+    if not low < high:
+        raise _fail(where, key, value, "an empty or inverted range: expected low < high")
+    if scale == "log" and low <= 0.0:
+        raise _fail(where, key, value, "a log range must lie above 0 (low > 0)")
+    return Dimension(name, low, high, scale == "log")
+
+
+def _motions(where, raw, base: sc.Scenario, base_dir: str) -> tuple:
+    if not isinstance(raw, list) or not raw:
+        raise _fail(where, "motions", raw, "expected one or more tables")
+    out, labels = [], []
+    fields = {f.name for f in dataclasses.fields(sc.GroundMotionSpec)}
+    for k, m in enumerate(raw, start=1):
+        w = f"{where} {k}"
+        _keys(w, m, fields | {"label"})
+        label = m.get("label")
+        if not isinstance(label, str) or not label:
+            raise _fail(w, "label", label, "expected a non-empty string")
+        changes = {key: v for key, v in m.items() if key != "label"}
+        if "path" in changes:
+            changes["path"] = str(Path(base_dir) / changes["path"])
+        try:
+            s = sc.validate(sc.Scenario().replace(ground_motion=changes), w)
+            sc.ground_motion(s)
+        except (sc.ScenarioError, ValueError, OSError) as exc:
+            raise StudyError(f"{w}: {exc}") from None
+        labels.append(label)
+        out.append((label, changes))
+    if len(set(labels)) != len(labels):
+        raise _fail(where, "label", labels, "labels must differ")
+    return tuple(out)
+
+
+def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_dir: str = ".") -> StudySpec:
+    """Check a parsed spec (module docstring); raise StudyError on the first problem."""
+    w = origin
+    _keys(w, data, {"name", "seed", "budget", "population", "candidates", "scenario", "objective",
+                    "max_peak_force_N", "strategies", "train", "validation", "test", "space"})
+    name = data.get("name", name)
+    if not isinstance(name, str) or not name:
+        raise _fail(w, "name", name, "expected a non-empty string")
+    seed = _int(w, "seed", data.get("seed", 0), 0)
+    population = _int(w, "population", data.get("population", 40), 4)
+    budget = _int(w, "budget", data.get("budget", 1200), 1)
+    if budget < 2 * population:
+        raise _fail(w, "budget", budget, f"expected at least 2 * population = {2 * population} "
+                                         "(one generation after the initial population)")
+    candidates = _int(w, "candidates", data.get("candidates", 5), 1)
+    objective = data.get("objective", "peak+rms")
+    if objective not in OBJECTIVES:
+        raise _fail(w, "objective", objective, f"expected one of {list(OBJECTIVES)}")
+    force = data.get("max_peak_force_N", 0.0)
+    if isinstance(force, bool) or not isinstance(force, (int, float)) or not (math.isfinite(force) and force >= 0):
+        raise _fail(w, "max_peak_force_N", force, "expected a finite number >= 0 (0: no constraint)")
+    base_ref = data.get("scenario", "default")
+    if not isinstance(base_ref, str):
+        raise _fail(w, "scenario", base_ref, "expected a scenario name or path")
+    base_path = Path(base_dir) / base_ref
+    try:
+        base = sc.load(base_path if base_path.is_file() else base_ref)
+    except sc.ScenarioError as exc:
+        raise StudyError(f"{w}: scenario = {base_ref!r}: {exc}") from None
+    base = base.replace(simulation={"backend": "compiled"})
+    strategies = data.get("strategies", list(sc.STRATEGIES))
+    if (not isinstance(strategies, list) or not strategies or len(set(strategies)) != len(strategies)
+            or any(s not in sc.STRATEGIES for s in strategies)):
+        raise _fail(w, "strategies", strategies, f"expected distinct entries of {list(sc.STRATEGIES)}")
+    motions = {phase: _motions(f"{w} [[{phase}]]", data.get(phase), base, base_dir) for phase in _PHASES}
+    space_raw = data.get("space", {})
+    _keys(f"{w} [space]", space_raw, set(sc.STRATEGIES))
+    known = _controller_parameters(base.structure.stories)
+    spaces = []
+    for strategy in strategies:
+        table = space_raw.get(strategy)
+        ws = f"{w} [space.{strategy}]"
+        if not isinstance(table, dict) or not table:
+            raise _fail(ws, "table", table, "expected one or more parameters to search")
+        spaces.append((strategy, tuple(_dimension(ws, k, v, known) for k, v in table.items())))
+    return StudySpec(name=name, seed=seed, budget=budget, population=population, candidates=candidates,
+                     base=base, base_name=base_ref, objective=objective, max_peak_force_N=float(force),
+                     strategies=tuple(strategies), train=motions["train"], validation=motions["validation"],
+                     test=motions["test"], spaces=tuple(spaces), origin=origin)
+
+
+# ---------------------------------------------------------------------------------------------
+# Parameters and scores
+# ---------------------------------------------------------------------------------------------
+def parameters_of(spec: StudySpec, strategy: str, x: Optional[Sequence[float]]) -> dict:
+    """MRController.fmu parameters of the optimizer point ``x`` (None: the defaults, ``{}``)."""
+    if x is None:
+        return {}
+    known = {**_controller_parameters(spec.base.structure.stories), **spec.base.controller.parameters}
+    out = {}
+    for dim, u in zip(spec.space(strategy), x):
+        value = dim.value(float(u))
+        if dim.name.endswith("[*]"):
+            stem = dim.name[:-3] + "["
+            for k in sorted(known):
+                if k.startswith(stem):
+                    out[k] = value * float(known[k])
+        else:
+            out[dim.name] = value
+    return out
+
+
+def score_of(spec: StudySpec, ev: "design.Evaluation") -> float:
+    """The spec's objective of one evaluation (module docstring)."""
+    if ev.error:
+        return PENALTY + 1.0
+    parts = []
+    excess = 0.0
+    for label, m in ev.motions.items():
+        n = len(m["peak"])
+        peak, rms = sum(m["peak"]) / n, sum(m["rms"]) / n
+        parts.append({"peak+rms": (peak + rms) / 2.0, "peak": peak, "rms": rms}[spec.objective])
+        if spec.max_peak_force_N > 0 and m["peak_force_N"] > spec.max_peak_force_N:
+            excess = max(excess, m["peak_force_N"] / spec.max_peak_force_N - 1.0)
+    value = sum(parts) / len(parts)
+    return PENALTY + excess if excess > 0 else value
+
+
+def _evaluate_chunk(base: sc.Scenario, strategy: str, param_sets: list, motions: tuple) -> list:
+    """Worker side: evaluations as JSON-ready dicts (what a Dask task returns)."""
+    return [dataclasses.asdict(e) for e in design.evaluate_many(base, strategy, param_sets, motions)]
+
+
+# ---------------------------------------------------------------------------------------------
+# The evaluations file (resume)
+# ---------------------------------------------------------------------------------------------
+def _key(strategy: str, phase: str, x) -> str:
+    return json.dumps([strategy, phase, None if x is None else [float(u) for u in x]])
+
+
+def _read(path: Path) -> tuple:
+    """(header or None, {key: row}); a last line cut short by a crash is ignored and cut off."""
+    if not path.is_file():
+        return None, {}
+    data = path.read_bytes()
+    header, rows, good = None, {}, 0
+    offset = 0
+    for line in data.splitlines(keepends=True):
+        if not line.endswith(b"\n"):
+            break
+        try:
+            obj = json.loads(line)
+        except json.JSONDecodeError:
+            break
+        if header is None:
+            header = obj
+        else:
+            rows.setdefault(_key(obj["strategy"], obj["phase"], obj["x"]), obj)
+        offset += len(line)
+        good = offset
+    if good < len(data):
+        with open(path, "r+b") as fh:
+            fh.truncate(good)
+    return header, rows
+
+
+class _Evaluator:
+    """Evaluates batches of optimizer points, from the file where done, else on the workers, and
+    appends what it ran to the file."""
+
+    def __init__(self, spec: StudySpec, fh, rows: dict, client=None, n_workers: int = 1,
+                 progress: Optional[Callable[[int], None]] = None, on_row: Optional[Callable] = None):
+        self.spec, self.fh, self.rows, self.client = spec, fh, rows, client
+        self.n_workers = max(n_workers, 1)
+        self.progress, self.on_row = progress, on_row
+
+    def run(self, strategy: str, phase: str, points: list) -> list:
+        """Rows (dicts with "score") of ``points`` (optimizer coordinates, or None: defaults)."""
+        keys = [_key(strategy, phase, x) for x in points]
+        todo = []
+        for k, x in zip(keys, points):
+            if k not in self.rows and k not in dict(todo):
+                todo.append((k, x))
+        if todo:
+            motions = self.spec.motions(phase)
+            sets = [parameters_of(self.spec, strategy, x) for _, x in todo]
+            size = max(1, math.ceil(len(sets) / (2 * self.n_workers)))
+            chunks = [list(range(i, min(i + size, len(sets)))) for i in range(0, len(sets), size)]
+            if self.client is None:
+                results = [_evaluate_chunk(self.spec.base, strategy, [sets[i] for i in c], motions) for c in chunks]
+            else:
+                futures = [self.client.submit(_evaluate_chunk, self.spec.base, strategy, [sets[i] for i in c],
+                                              motions, pure=False) for c in chunks]
+                results = self.client.gather(futures)
+            evs = [e for chunk in results for e in chunk]
+            for (k, x), params, ev in zip(todo, sets, evs):
+                row = {"strategy": strategy, "phase": phase, "x": None if x is None else [float(u) for u in x],
+                       "parameters": params, "score": score_of(self.spec, design.Evaluation(**ev)),
+                       "motions": ev["motions"], "error": ev["error"]}
+                self.fh.write(json.dumps(row, separators=(",", ":")) + "\n")
+                self.fh.flush()
+                os.fsync(self.fh.fileno())
+                self.rows[k] = row
+                if self.progress:
+                    self.progress(1)
+                if self.on_row:
+                    self.on_row(row)
+        return [self.rows[k] for k in keys]
+
+
+# ---------------------------------------------------------------------------------------------
+# The optimizer
+# ---------------------------------------------------------------------------------------------
+def optimize(bounds: Sequence[tuple], evaluate_batch: Callable[[list], list], budget: int, population: int,
+             seed: int) -> dict:
+    """Differential evolution of ``evaluate_batch`` (points -> scores, a whole generation per
+    call) over ``bounds``, with exactly ``population * (budget // population)`` evaluations:
+    a seeded Latin hypercube of ``population`` points, then ``budget // population - 1``
+    generations; no polishing, no early stop. Returns ``{"x", "score", "evaluations"}``."""
+    from scipy.optimize import differential_evolution
+    from scipy.stats import qmc
+
+    dim = len(bounds)
+    lo = np.array([b[0] for b in bounds], dtype=float)
+    hi = np.array([b[1] for b in bounds], dtype=float)
+    init = lo + qmc.LatinHypercube(d=dim, rng=np.random.default_rng([seed, 1])).random(population) * (hi - lo)
+    count = [0]
+
+    def func(xs):
+        pts = [list(map(float, col)) for col in np.atleast_2d(xs).T] if np.ndim(xs) == 2 else [list(map(float, xs))]
+        count[0] += len(pts)
+        return np.asarray(evaluate_batch(pts), dtype=float)
+
+    generations = budget // population - 1
+    res = differential_evolution(func, list(zip(lo, hi)), maxiter=generations, init=init, tol=0.0, atol=0.0,
+                                 polish=False, updating="deferred", vectorized=True, rng=np.random.default_rng(seed))
+    return {"x": [float(u) for u in res.x], "score": float(res.fun), "evaluations": count[0]}
+
+
+# ---------------------------------------------------------------------------------------------
+# The study
+# ---------------------------------------------------------------------------------------------
+def _connect(scheduler, workers):
+    from .ensemble import _connect as connect
+
+    return connect(scheduler, workers, 10.0)
+
+
+def run_study(spec: StudySpec, out_dir, *, scheduler: Optional[str] = None, workers: Optional[int] = None,
+              progress: Optional[Callable[[int, int], None]] = None, on_row: Optional[Callable] = None) -> dict:
+    """Tune every strategy of ``spec``, choose by validation, score on the test motions, write
+    the outputs (module docstring). ``workers=1`` without ``scheduler``: in-process, no Dask.
+    ``progress(done, total)`` after each evaluation; ``on_row(row)`` after each is on disk (a
+    test hook). Returns the summary dict."""
+    out_dir = Path(out_dir)
+    path = out_dir / EVALUATIONS_FILE
+    spec_hash = spec.spec_hash()
+    header, rows = _read(path)
+    if header is not None and header.get("spec_hash") != spec_hash:
+        raise StudyError(f"{path}: holds evaluations of another spec or physics (spec hash "
+                         f"{header.get('spec_hash')!r}, this one {spec_hash!r}): use another --out folder or "
+                         "remove the file")
+    per = spec.population * (spec.budget // spec.population)
+    total = len(spec.strategies) * (per + spec.candidates * 0 + 0)
+    done = [0]
+
+    def tick(k):
+        done[0] += k
+        if progress:
+            progress(min(done[0], total), total)
+
+    client, cluster = (None, None) if (scheduler is None and workers == 1) else _connect(scheduler, workers)
+    n_workers = 1 if client is None else max(len(client.scheduler_info().get("workers", {})), 1)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary = {"spec": spec.name, "spec_hash": spec_hash, "objective": spec.objective, "strategies": {}}
+    try:
+        with open(path, "a", encoding="utf-8") as fh:
+            if header is None:
+                from .master import package_versions
+
+                fh.write(json.dumps({"kind": "mr-cosim tune", "spec_hash": spec_hash, "spec": spec.to_dict(),
+                                     "versions": package_versions()}, default=list) + "\n")
+                fh.flush()
+            ev = _Evaluator(spec, fh, rows, client, n_workers, tick, on_row)
+            t0 = time.perf_counter()
+            for strategy in spec.strategies:
+                dims = spec.space(strategy)
+                res = optimize([d.bounds for d in dims],
+                               lambda pts, s=strategy: [r["score"] for r in ev.run(s, "train", pts)],
+                               spec.budget, spec.population, spec.seed)
+                train_rows = sorted((r for r in rows.values() if r["strategy"] == strategy and r["phase"] == "train"
+                                     and r["x"] is not None), key=lambda r: (r["score"], r["x"]))
+                cands, seen = [], set()
+                for r in train_rows:
+                    k = json.dumps(r["x"])
+                    if k not in seen:
+                        seen.add(k)
+                        cands.append(r["x"])
+                    if len(cands) == spec.candidates:
+                        break
+                val = ev.run(strategy, "validation", cands)
+                best = min(range(len(cands)), key=lambda i: (val[i]["score"], i))
+                chosen = cands[best]
+                entry = {"dimensions": [d.name for d in dims], "optimizer_best": res,
+                         "chosen": {"x": chosen, "parameters": parameters_of(spec, strategy, chosen),
+                                    "rank_in_training": best + 1}}
+                for label, x in (("default", None), ("tuned", chosen)):
+                    entry[label] = {phase: _phase_row(ev.run(strategy, phase, [x])[0]) for phase in _PHASES}
+                summary["strategies"][strategy] = entry
+            summary["wall_time_s"] = time.perf_counter() - t0
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    summary["files"] = [str(p) for p in write_outputs(spec, summary, rows, out_dir)]
+    return summary
+
+
+def _phase_row(row: dict) -> dict:
+    return {"score": row["score"], "motions": row["motions"], "error": row["error"]}
+
+
+def _toml_value(v: float) -> str:
+    r = repr(float(v))
+    return r if ("e" in r or "." in r) else r + ".0"
+
+
+def write_outputs(spec: StudySpec, summary: dict, rows: dict, out_dir: Path) -> list:
+    """best_parameters.toml, summary.json, summary.md, convergence.png."""
+    files = []
+    lines = [f"# Chosen designs of study {spec.name!r} (mr-cosim tune; spec hash {summary['spec_hash']}).",
+             "# Each table is a [controller.parameters] table for its strategy."]
+    for strategy, e in summary["strategies"].items():
+        t = e["tuned"]
+        lines += ["", f"# {strategy}: train {t['train']['score']:.4f}, validation {t['validation']['score']:.4f}, "
+                      f"test {t['test']['score']:.4f} (defaults: {e['default']['train']['score']:.4f}, "
+                      f"{e['default']['validation']['score']:.4f}, {e['default']['test']['score']:.4f})",
+                  f'["{strategy}"]']
+        lines += [f'"{k}" = {_toml_value(v)}' for k, v in sorted(e["chosen"]["parameters"].items())]
+    p = out_dir / "best_parameters.toml"
+    p.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    files.append(p)
+    p = out_dir / "summary.json"
+    p.write_text(json.dumps(summary, indent=2, default=list), encoding="utf-8")
+    files.append(p)
+    p = out_dir / "summary.md"
+    p.write_text(summary_markdown(spec, summary), encoding="utf-8")
+    files.append(p)
+    files.append(convergence_figure(spec, rows, out_dir / "convergence.png"))
+    return files
+
+
+def summary_markdown(spec: StudySpec, summary: dict) -> str:
+    """The study's tables: per strategy, default and tuned, per phase; then per motion."""
+    out = [f"Objective `{spec.objective}` (lower is better; 1 = uncontrolled), "
+           f"{spec.population * (spec.budget // spec.population)} evaluations per strategy.", "",
+           "| strategy | design | train | validation | test |", "|---|---|---|---|---|"]
+    for strategy, e in summary["strategies"].items():
+        for label in ("default", "tuned"):
+            out.append(f"| {strategy} | {label} | " + " | ".join(f"{e[label][ph]['score']:.4f}" for ph in _PHASES)
+                       + " |")
+    out += ["", "Per motion: mean over floors of peak / uncontrolled peak and of RMS / uncontrolled RMS.", "",
+            "| phase | motion | " + " | ".join(f"{s} {d}" for s in summary["strategies"] for d in ("default", "tuned"))
+            + " |", "|---|---|" + "---|" * (2 * len(summary["strategies"]))]
+    for phase in _PHASES:
+        for label, _ in spec.motions(phase):
+            cells = []
+            for e in summary["strategies"].values():
+                for d in ("default", "tuned"):
+                    m = e[d][phase]["motions"].get(label)
+                    cells.append("-" if m is None else f"{np.mean(m['peak']):.3f} / {np.mean(m['rms']):.3f}")
+            out.append(f"| {phase} | {label} | " + " | ".join(cells) + " |")
+    out += ["", "Chosen parameters (MRController.fmu names):", ""]
+    for strategy, e in summary["strategies"].items():
+        params = ", ".join(f"`{k}` = {v:.6g}" for k, v in sorted(e["chosen"]["parameters"].items()))
+        out.append(f"- {strategy} (training rank {e['chosen']['rank_in_training']} of the {spec.candidates} "
+                   f"candidates): {params}")
+    return "\n".join(out) + "\n"
+
+
+def convergence_figure(spec: StudySpec, rows: dict, path: Path) -> Path:
+    """Best training score so far against evaluations, one line per strategy."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.0, 4.2), dpi=120)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    for strategy in spec.strategies:
+        scores = [r["score"] for r in rows.values() if r["strategy"] == strategy and r["phase"] == "train"
+                  and r["x"] is not None]
+        if scores:
+            best = np.minimum.accumulate(np.minimum(np.asarray(scores), PENALTY))
+            ax.plot(np.arange(1, len(best) + 1), best, label=strategy)
+    ax.set_xlabel("evaluations")
+    ax.set_ylabel(f"best training objective ({spec.objective})")
+    ax.set_title(f"Design study {spec.name!r}: differential evolution, equal budgets")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path)
+    return path

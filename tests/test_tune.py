@@ -1,0 +1,196 @@
+"""Design studies (cosim/tune.py, mr-cosim tune) on tiny budgets: seconds, not minutes.
+
+References: a toy objective with a planted optimum (the optimizer must find it), an
+uninterrupted run (a resumed one must equal it bit for bit), the exact evaluation count of the
+equal-budget rule, and the study's own files read back independently (JSON, TOML).
+"""
+
+from __future__ import annotations
+
+import json
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python < 3.11
+    import tomli as tomllib
+
+from cosim import cli, compiled, native, tune
+from cosim import experiments as ex
+from cosim import scenario as sc
+
+needs_compiler = pytest.mark.skipif(native.c_compiler() is None and not compiled.available(),
+                                    reason="no C compiler: the study runs on the compiled backend")
+
+TINY = """
+    name = "tiny"
+    seed = 3
+    budget = 16
+    population = 8
+    candidates = 2
+    strategies = ["passive", "adaptive"]
+
+    [[train]]
+    label = "noise 1"
+    source = "band-limited"
+    duration_s = 1.5
+    rms_m_per_s2 = 0.5
+    seed = 1
+
+    [[validation]]
+    label = "noise 2"
+    source = "band-limited"
+    duration_s = 1.5
+    rms_m_per_s2 = 0.5
+    seed = 2
+
+    [[test]]
+    label = "Kanai-Tajimi"
+    source = "kanai-tajimi"
+    duration_s = 1.5
+    rms_m_per_s2 = 0.5
+    seed = 3
+
+    [space.passive]
+    "passive_voltage" = [0.0, 2.25, "linear"]
+
+    [space.adaptive]
+    "reference.zeta" = [0.02, 2.0, "log"]
+    "identification.Gamma[*]" = [1e-4, 1.9, "log"]
+"""
+
+
+def write(folder: Path, text: str = TINY, name: str = "tiny") -> Path:
+    path = folder / f"{name}.toml"
+    path.write_text(textwrap.dedent(text), encoding="utf-8")
+    return path
+
+
+def rows_of(folder: Path) -> list:
+    lines = (folder / tune.EVALUATIONS_FILE).read_text(encoding="utf-8").splitlines()
+    return [json.loads(line) for line in lines[1:]]
+
+
+# -- the optimizer ------------------------------------------------------------------------------------
+def test_a_planted_optimum_is_found_with_the_exact_budget():
+    target = np.array([0.3, -1.2, 2.5])
+    calls = []
+
+    def batch(points):
+        calls.append(len(points))
+        return [float(np.sum((np.asarray(p) - target) ** 2)) for p in points]
+
+    res = tune.optimize([(-3.0, 3.0)] * 3, batch, budget=1210, population=30, seed=7)
+    assert res["evaluations"] == sum(calls) == 30 * (1210 // 30)  # 40 generations of 30 points
+    # a smooth bowl: 40 generations of DE/best/1 reach it far closer than the bound (3e-2)
+    np.testing.assert_allclose(res["x"], target, atol=3e-2)
+    again = tune.optimize([(-3.0, 3.0)] * 3, batch, budget=1210, population=30, seed=7)
+    assert again == res  # seeded: the same points, the same result
+
+
+# -- the spec -------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("old, new, key", [
+    ('"reference.zeta" = [0.02, 2.0, "log"]', '"reference.zetta" = [0.02, 2.0, "log"]', "reference.zetta"),
+    ('"reference.zeta" = [0.02, 2.0, "log"]', '"reference.zeta" = [2.0, 2.0, "log"]', "reference.zeta"),
+    ('"reference.zeta" = [0.02, 2.0, "log"]', '"reference.zeta" = [2.0, 0.02, "log"]', "reference.zeta"),
+    ('"reference.zeta" = [0.02, 2.0, "log"]', '"reference.zeta" = [-1.0, 2.0, "log"]', "reference.zeta"),
+    ('"reference.zeta" = [0.02, 2.0, "log"]', '"reference.zeta" = [0.02, 2.0, "cubic"]', "reference.zeta"),
+    ('"identification.Gamma[*]"', '"identification.Gama[*]"', "identification.Gama[*]"),
+    ("budget = 16", "budget = 8", "budget"),
+    ('strategies = ["passive", "adaptive"]', 'strategies = ["passive", "fuzzy"]', "strategies"),
+])
+def test_bad_spec_is_a_one_line_error_naming_file_and_key_and_writes_nothing(tmp_path, old, new, key, capsys):
+    text = textwrap.dedent(TINY)
+    assert old in text
+    path = write(tmp_path, text.replace(old, new), "bad")
+    with pytest.raises(tune.StudyError) as info:
+        tune.load_study(path)
+    message = str(info.value)
+    assert str(path) in message and key in message and "\n" not in message
+    out = tmp_path / "out"
+    assert cli.main(["tune", str(path), "--out", str(out), "--workers", "1"]) == 2
+    assert key in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_shipped_study_loads_and_searches_wide_spaces():
+    spec = tune.load_study("default")
+    adaptive = {d.name: d for d in spec.space("adaptive")}
+    assert adaptive["reference.omega"].low <= 0.1 and adaptive["reference.omega"].high >= 300
+    assert adaptive["reference.zeta"].low <= 0.02 and adaptive["reference.zeta"].high >= 2
+    assert adaptive["reference.kappa"].low <= 10 and adaptive["reference.kappa"].high >= 1e5
+    for d in spec.space("adaptive") + spec.space("clipped-optimal"):
+        if d.name.endswith("[*]") or d.name.startswith("lqg."):
+            assert d.log and d.high / d.low >= 1e4, d  # four decades at least for every gain scale
+    labels = {p: [m[0] for m in spec.motions(p)] for p in ("train", "validation", "test")}
+    assert not set(labels["train"]) & (set(labels["validation"]) | set(labels["test"]))
+    assert {"Taft 1952", "Loma Prieta 1989", "Chi-Chi 1999", "Northridge 1994"} <= set(labels["test"])
+
+
+# -- a tiny study ------------------------------------------------------------------------------------------
+@needs_compiler
+def test_tiny_study_resumes_to_the_uninterrupted_result(tmp_path):
+    spec = tune.load_study(write(tmp_path))
+    whole = tune.run_study(spec, tmp_path / "whole", workers=1)
+
+    seen = []
+
+    def stop(row):
+        seen.append(row)
+        if len(seen) == 11:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        tune.run_study(spec, tmp_path / "cut", workers=1, on_row=stop)
+    assert len(rows_of(tmp_path / "cut")) == 11
+    with open(tmp_path / "cut" / tune.EVALUATIONS_FILE, "a", encoding="utf-8") as fh:
+        fh.write('{"strategy": "adaptive", "phase": "tr')  # a crash in the middle of a line
+    resumed = tune.run_study(spec, tmp_path / "cut", workers=1)
+    for key in ("wall_time_s", "files"):
+        whole.pop(key)
+        resumed.pop(key)
+    assert resumed == whole
+    assert rows_of(tmp_path / "cut") == rows_of(tmp_path / "whole")
+    # equal budgets: each strategy's training evaluations are exactly population * (budget // population)
+    train = [r for r in rows_of(tmp_path / "whole") if r["phase"] == "train" and r["x"] is not None]
+    for strategy in spec.strategies:
+        assert sum(r["strategy"] == strategy for r in train) == 16
+    # another spec in the same folder is refused and leaves the file alone
+    before = (tmp_path / "cut" / tune.EVALUATIONS_FILE).read_bytes()
+    other = tune.load_study(write(tmp_path, textwrap.dedent(TINY).replace("seed = 3", "seed = 4"), "other"))
+    with pytest.raises(tune.StudyError, match="another spec"):
+        tune.run_study(other, tmp_path / "cut", workers=1)
+    assert (tmp_path / "cut" / tune.EVALUATIONS_FILE).read_bytes() == before
+
+
+@needs_compiler
+def test_cli_tune_writes_parameters_a_scenario_can_load(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert cli.main(["tune", str(write(tmp_path)), "--out", str(out), "--workers", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert "| adaptive | tuned |" in printed
+    best = tomllib.loads((out / "best_parameters.toml").read_text(encoding="utf-8"))
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert set(best) == {"passive", "adaptive"}
+    for strategy, params in best.items():
+        assert params == summary["strategies"][strategy]["chosen"]["parameters"]
+    assert set(best["adaptive"]) == {"reference.zeta"} | {f"identification.Gamma[{i}]" for i in range(1, 6)}
+    # the table is a [controller.parameters] table: a scenario with it reproduces the study's score
+    spec = tune.load_study(write(tmp_path))
+    label, motion = spec.train[0]
+    s = sc.from_dict({"simulation": {"backend": "compiled"}, "controller": {"strategy": "adaptive",
+                      "parameters": best["adaptive"]}, "ground_motion": motion})
+    result, resp = ex.run_scenario(s, {})
+    from cosim import design
+
+    ev = design.evaluate(spec.base, "adaptive", best["adaptive"], spec.train)
+    tuned = summary["strategies"]["adaptive"]["tuned"]["train"]
+    assert tune.score_of(spec, ev) == tuned["score"]
+    peaks = [float(np.max(np.abs(resp.abs_accel_m_per_s2[:, i]))) for i in range(3)]
+    ref = design.references(spec.base, spec.train)[label][0]
+    assert [p / q for p, q in zip(peaks, ref)] == tuned["motions"][label]["peak"]
+    assert (out / "convergence.png").stat().st_size > 10_000
