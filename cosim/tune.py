@@ -20,10 +20,10 @@ over floors of peak / uncontrolled peak + mean over floors of RMS / uncontrolled
 damper force exceeds it on a training motion scores ``PENALTY`` plus the relative excess. A run
 that fails (e.g. a parameter set the controller refuses) scores ``PENALTY`` + 1.
 
-Guard against over-fitting: the optimizer sees only the training motions. Of each strategy's
-``candidates`` best distinct training designs, the one with the lowest *validation* score is
-chosen; the test motions are scored only for the chosen designs and the defaults, and no choice
-looks at them.
+Guard against over-fitting: the optimizer sees only the training motions. The validation
+motions choose among the defaults and the best training design at ``candidates`` evenly spaced
+points of the optimization (early stopping, :func:`candidates`); the test motions are scored only
+for the chosen designs and the defaults, and no choice looks at them.
 
 Output (``--out DIR``, default ``results/tune_<name>``): ``evaluations.jsonl`` (a header with the
 spec and its hash, then one line per evaluation, appended and fsynced as they finish; a rerun of
@@ -40,7 +40,7 @@ and the key, before anything is written)::
     seed = 2026                 # the optimizer's seed
     budget = 1200               # evaluations per strategy (--budget overrides)
     population = 40             # the optimizer's population, the same for every strategy
-    candidates = 5              # best training designs scored on the validation motions
+    candidates = 5              # checkpoints of the optimization scored on the validation motions
     scenario = "default"        # base scenario (shipped name or path); backend "compiled" is used
     objective = "peak+rms"      # or "peak", "rms"
     max_peak_force_N = 0.0      # > 0: the constraint above
@@ -53,6 +53,10 @@ and the key, before anything is written)::
     ...
     [[test]]
     ...
+
+    [designs.adaptive-frozen]   # optional: a design of its own, tuned like the strategies
+    strategy = "adaptive"
+    fixed = { "identification.Gamma[1]" = 0.0 }   # parameters it holds
 
     [space.adaptive]            # MRController.fmu parameter = [low, high, "log" or "linear"];
     "reference.omega" = [0.1, 300.0, "log"]
@@ -129,15 +133,30 @@ class StudySpec:
     base_name: str
     objective: str
     max_peak_force_N: float
-    strategies: tuple
+    strategies: tuple   # design labels: a strategy name, or a label of [designs]
     train: tuple        # ((label, {ground_motion changes}), ...)
     validation: tuple
     test: tuple
-    spaces: tuple       # ((strategy, (Dimension, ...)), ...)
+    spaces: tuple       # ((label, (Dimension, ...)), ...)
+    designs: tuple = ()  # ((label, strategy, ((fixed parameter, value), ...)), ...)
     origin: str = "spec"
 
-    def space(self, strategy: str) -> tuple:
-        return dict(self.spaces)[strategy]
+    def space(self, label: str) -> tuple:
+        return dict(self.spaces)[label]
+
+    def strategy_of(self, label: str) -> str:
+        """The controller strategy of a design label."""
+        for name, strategy, _ in self.designs:
+            if name == label:
+                return strategy
+        return label
+
+    def fixed(self, label: str) -> dict:
+        """The parameters a design holds fixed (its ``[designs.<label>] fixed`` table)."""
+        for name, _, fixed in self.designs:
+            if name == label:
+                return dict(fixed)
+        return {}
 
     def motions(self, phase: str) -> tuple:
         return getattr(self, phase)
@@ -255,7 +274,7 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
     """Check a parsed spec (module docstring); raise StudyError on the first problem."""
     w = origin
     _keys(w, data, {"name", "seed", "budget", "population", "candidates", "scenario", "objective",
-                    "max_peak_force_N", "strategies", "train", "validation", "test", "space"})
+                    "max_peak_force_N", "strategies", "designs", "train", "validation", "test", "space"})
     name = data.get("name", name)
     if not isinstance(name, str) or not name:
         raise _fail(w, "name", name, "expected a non-empty string")
@@ -281,14 +300,31 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
     except sc.ScenarioError as exc:
         raise StudyError(f"{w}: scenario = {base_ref!r}: {exc}") from None
     base = base.replace(simulation={"backend": "compiled"})
+    known = _controller_parameters(base.structure.stories)
+    designs_raw = data.get("designs", {})
+    _keys(f"{w} [designs]", designs_raw, set(designs_raw) if isinstance(designs_raw, dict) else set())
+    designs = []
+    for label, d in designs_raw.items():
+        wd = f"{w} [designs.{label}]"
+        _keys(wd, d, {"strategy", "fixed"})
+        strategy = d.get("strategy")
+        if strategy not in sc.STRATEGIES:
+            raise _fail(wd, "strategy", strategy, f"expected one of {list(sc.STRATEGIES)}")
+        fixed = d.get("fixed", {})
+        _keys(f"{wd} fixed", fixed, set(known))
+        for k, v in fixed.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise _fail(f"{wd} fixed", k, v, "expected a finite number")
+        designs.append((label, strategy, tuple(sorted((k, float(v)) for k, v in fixed.items()))))
+    labels = set(sc.STRATEGIES) | {d[0] for d in designs}
     strategies = data.get("strategies", list(sc.STRATEGIES))
     if (not isinstance(strategies, list) or not strategies or len(set(strategies)) != len(strategies)
-            or any(s not in sc.STRATEGIES for s in strategies)):
-        raise _fail(w, "strategies", strategies, f"expected distinct entries of {list(sc.STRATEGIES)}")
+            or any(s not in labels for s in strategies)):
+        raise _fail(w, "strategies", strategies, f"expected distinct entries of {sorted(labels)} (strategies, "
+                                                 "or labels of [designs])")
     motions = {phase: _motions(f"{w} [[{phase}]]", data.get(phase), base, base_dir) for phase in _PHASES}
     space_raw = data.get("space", {})
-    _keys(f"{w} [space]", space_raw, set(sc.STRATEGIES))
-    known = _controller_parameters(base.structure.stories)
+    _keys(f"{w} [space]", space_raw, labels)
     spaces = []
     for strategy in strategies:
         table = space_raw.get(strategy)
@@ -299,19 +335,23 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
     return StudySpec(name=name, seed=seed, budget=budget, population=population, candidates=candidates,
                      base=base, base_name=base_ref, objective=objective, max_peak_force_N=float(force),
                      strategies=tuple(strategies), train=motions["train"], validation=motions["validation"],
-                     test=motions["test"], spaces=tuple(spaces), origin=origin)
+                     test=motions["test"], spaces=tuple(spaces), designs=tuple(designs), origin=origin)
 
 
 # ---------------------------------------------------------------------------------------------
 # Parameters and scores
 # ---------------------------------------------------------------------------------------------
-def parameters_of(spec: StudySpec, strategy: str, x: Optional[Sequence[float]]) -> dict:
-    """MRController.fmu parameters of the optimizer point ``x`` (None: the defaults, ``{}``)."""
+def parameters_of(spec: StudySpec, label: str, x: Optional[Sequence[float]]) -> dict:
+    """MRController.fmu parameters of design ``label`` at the optimizer point ``x`` (None: its
+    defaults: the shipped defaults with the design's fixed parameters). A ``group[*]`` dimension
+    is a factor on each entry's default (the fixed value, else the base scenario's, else the
+    FMU's start value)."""
+    fixed = spec.fixed(label)
     if x is None:
-        return {}
-    known = {**_controller_parameters(spec.base.structure.stories), **spec.base.controller.parameters}
-    out = {}
-    for dim, u in zip(spec.space(strategy), x):
+        return fixed
+    known = {**_controller_parameters(spec.base.structure.stories), **spec.base.controller.parameters, **fixed}
+    out = dict(fixed)
+    for dim, u in zip(spec.space(label), x):
         value = dim.value(float(u))
         if dim.name.endswith("[*]"):
             stem = dim.name[:-3] + "["
@@ -399,10 +439,11 @@ class _Evaluator:
             sets = [parameters_of(self.spec, strategy, x) for _, x in todo]
             size = max(1, math.ceil(len(sets) / (2 * self.n_workers)))
             chunks = [list(range(i, min(i + size, len(sets)))) for i in range(0, len(sets), size)]
+            kind = self.spec.strategy_of(strategy)
             if self.client is None:
-                results = [_evaluate_chunk(self.spec.base, strategy, [sets[i] for i in c], motions) for c in chunks]
+                results = [_evaluate_chunk(self.spec.base, kind, [sets[i] for i in c], motions) for c in chunks]
             else:
-                futures = [self.client.submit(_evaluate_chunk, self.spec.base, strategy, [sets[i] for i in c],
+                futures = [self.client.submit(_evaluate_chunk, self.spec.base, kind, [sets[i] for i in c],
                                               motions, pure=False) for c in chunks]
                 results = self.client.gather(futures)
             evs = [e for chunk in results for e in chunk]
@@ -474,7 +515,7 @@ def run_study(spec: StudySpec, out_dir, *, scheduler: Optional[str] = None, work
                          f"{header.get('spec_hash')!r}, this one {spec_hash!r}): use another --out folder or "
                          "remove the file")
     per = spec.population * (spec.budget // spec.population)
-    total = len(spec.strategies) * (per + spec.candidates * 0 + 0)
+    total = len(spec.strategies) * (per + spec.candidates + 4)  # training, checkpoints, defaults, test
     done = [0]
 
     def tick(k):
@@ -501,22 +542,15 @@ def run_study(spec: StudySpec, out_dir, *, scheduler: Optional[str] = None, work
                 res = optimize([d.bounds for d in dims],
                                lambda pts, s=strategy: [r["score"] for r in ev.run(s, "train", pts)],
                                spec.budget, spec.population, spec.seed)
-                train_rows = sorted((r for r in rows.values() if r["strategy"] == strategy and r["phase"] == "train"
-                                     and r["x"] is not None), key=lambda r: (r["score"], r["x"]))
-                cands, seen = [], set()
-                for r in train_rows:
-                    k = json.dumps(r["x"])
-                    if k not in seen:
-                        seen.add(k)
-                        cands.append(r["x"])
-                    if len(cands) == spec.candidates:
-                        break
+                cands = candidates(spec, strategy, rows)
                 val = ev.run(strategy, "validation", cands)
                 best = min(range(len(cands)), key=lambda i: (val[i]["score"], i))
                 chosen = cands[best]
                 entry = {"dimensions": [d.name for d in dims], "optimizer_best": res,
+                         "candidates": [{"x": x, "train": ev.run(strategy, "train", [x])[0]["score"],
+                                         "validation": v["score"]} for x, v in zip(cands, val)],
                          "chosen": {"x": chosen, "parameters": parameters_of(spec, strategy, chosen),
-                                    "rank_in_training": best + 1}}
+                                    "candidate": best, "is_default": chosen is None}}
                 for label, x in (("default", None), ("tuned", chosen)):
                     entry[label] = {phase: _phase_row(ev.run(strategy, phase, [x])[0]) for phase in _PHASES}
                 summary["strategies"][strategy] = entry
@@ -526,8 +560,28 @@ def run_study(spec: StudySpec, out_dir, *, scheduler: Optional[str] = None, work
             client.close()
         if cluster is not None:
             cluster.close()
+    if progress:
+        progress(total, total)
     summary["files"] = [str(p) for p in write_outputs(spec, summary, rows, out_dir)]
     return summary
+
+
+def candidates(spec: StudySpec, label: str, rows: dict) -> list:
+    """The designs the validation motions choose from: the defaults (None) and the best
+    training design so far at ``candidates`` evenly spaced points of the optimization (after
+    1/K, 2/K, ..., all of its evaluations; repeats dropped). Early stopping by validation: a
+    design the optimizer kept refining on the training motions is chosen only if the held-out
+    validation motions agree, and the defaults win if no tuned design beats them there."""
+    train = [r for r in rows.values() if r["strategy"] == label and r["phase"] == "train" and r["x"] is not None]
+    out, seen = [None], set()
+    n = len(train)
+    for k in range(1, spec.candidates + 1):
+        upto = train[:max(1, round(k * n / spec.candidates))]
+        best = min(upto, key=lambda r: r["score"])["x"]
+        if json.dumps(best) not in seen:
+            seen.add(json.dumps(best))
+            out.append(best)
+    return out
 
 
 def _phase_row(row: dict) -> dict:
@@ -546,7 +600,8 @@ def write_outputs(spec: StudySpec, summary: dict, rows: dict, out_dir: Path) -> 
              "# Each table is a [controller.parameters] table for its strategy."]
     for strategy, e in summary["strategies"].items():
         t = e["tuned"]
-        lines += ["", f"# {strategy}: train {t['train']['score']:.4f}, validation {t['validation']['score']:.4f}, "
+        note = " (the defaults won on the validation motions)" if e["chosen"]["is_default"] else ""
+        lines += ["", f"# {strategy}{note}: train {t['train']['score']:.4f}, validation {t['validation']['score']:.4f}, "
                       f"test {t['test']['score']:.4f} (defaults: {e['default']['train']['score']:.4f}, "
                       f"{e['default']['validation']['score']:.4f}, {e['default']['test']['score']:.4f})",
                   f'["{strategy}"]']
@@ -586,9 +641,10 @@ def summary_markdown(spec: StudySpec, summary: dict) -> str:
             out.append(f"| {phase} | {label} | " + " | ".join(cells) + " |")
     out += ["", "Chosen parameters (MRController.fmu names):", ""]
     for strategy, e in summary["strategies"].items():
-        params = ", ".join(f"`{k}` = {v:.6g}" for k, v in sorted(e["chosen"]["parameters"].items()))
-        out.append(f"- {strategy} (training rank {e['chosen']['rank_in_training']} of the {spec.candidates} "
-                   f"candidates): {params}")
+        params = ", ".join(f"`{k}` = {v:.6g}" for k, v in sorted(e["chosen"]["parameters"].items())) or "-"
+        which = ("the defaults won on the validation motions" if e["chosen"]["is_default"] else
+                 f"checkpoint {e['chosen']['candidate']} of {len(e['candidates']) - 1}")
+        out.append(f"- {strategy} ({which}): {params}")
     return "\n".join(out) + "\n"
 
 

@@ -115,8 +115,40 @@ def test_spencer_preset_equals_design_values():
 
 
 def test_preset_keys():
-    assert set(mdm.PRESETS) == {"seed", "spencer1997", "lugre_fit_spencer"}
+    assert set(mdm.PRESETS) == {"seed", "spencer1997", "lugre_fit_spencer", "lugre_fit_benchmark"}
     assert set(mdm.PRESET_SOURCES) == set(mdm.PRESETS)
+
+
+def test_benchmark_fit_reproduces_its_reported_error_with_the_damper_class():
+    """lugre_fit_benchmark, re-scored with LuGreDamper (the FMU's class, not the fit script's
+    vectorised model) on the runs it was fitted to: the reported NRMSE to 1e-3 (the preset's
+    parameters are rounded to 7 digits), and better than lugre_fit_spencer on the same runs."""
+    import sys
+    from pathlib import Path
+
+    from cosim import compiled, native
+
+    if native.c_compiler() is None and not compiled.available():
+        pytest.skip("the benchmark runs use the compiled backend")
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+    import fit_lugre_to_benchmark as fit
+
+    runs = fit.benchmark_runs()
+
+    def overall(params):
+        errs = []
+        for _, xd, v, f in runs:
+            d = mdm.LuGreDamper(params)
+            pred = np.empty(len(xd))
+            for k in range(len(xd)):
+                pred[k] = d.force_N(0.0, float(xd[k]), float(v[k]))
+                d.step(0.0, float(xd[k]), float(v[k]), 1e-3)
+            errs.append(np.sqrt(np.mean((pred - f) ** 2) / np.mean(f ** 2)))
+        return float(np.sqrt(np.mean(np.square(errs))))
+
+    new = overall(mdm.PRESETS["lugre_fit_benchmark"])
+    assert abs(new - mdm.LUGRE_FIT_BENCHMARK_NRMSE) <= 1e-3
+    assert new < overall(mdm.PRESETS["lugre_fit_spencer"])
 
 
 # ------------------------------------------------------------------------------------------

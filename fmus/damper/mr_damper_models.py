@@ -50,6 +50,7 @@ __all__ = [
     "PRESETS",
     "PRESET_SOURCES",
     "LUGRE_FIT_SPENCER_NRMSE",
+    "LUGRE_FIT_BENCHMARK_NRMSE",
     "lugre_z_step",
     "lugre_z_derivative",
     "lugre_regressor",
@@ -351,11 +352,30 @@ _LUGRE_FIT_SPENCER = LuGreParams(
 LUGRE_FIT_SPENCER_NRMSE = 0.431669
 # END lugre_fit_spencer
 
+# BEGIN lugre_fit_benchmark (written by scripts/fit_lugre_to_benchmark.py --write; do not edit)
+#: Least-squares fit of all six LuGre parameters to the "spencer1997" plant as the default
+#: benchmark drives it: the design study's training motions (El Centro x5, band-limited seed 1)
+#: under passive 0 / 0.75 / 1.5 / 2.25 V and clipped-optimal control, 1 ms, every sample scored.
+#: Fit error: overall NRMSE 0.3482; worst run 0.5853 (El Centro, clipped-optimal); the
+#: lugre_fit_spencer preset on the same runs: 0.4378.
+_LUGRE_FIT_BENCHMARK = LuGreParams(
+    sigma_a_N_per_m=553595.5,
+    sigma_0_N_per_m_V=6.907277e-38,
+    sigma_1_N_s_per_m=10880.38,
+    sigma_2_N_s_per_m=3447.645,
+    sigma_b_N_s_per_m_V=8085.746,
+    a0_per_m=9623.973,
+)
+#: Fit error reported by the script: sqrt(mean over the runs of NRMSE_i^2).
+LUGRE_FIT_BENCHMARK_NRMSE = 0.348216
+# END lugre_fit_benchmark
+
 #: Damper presets by name. Sources in :data:`PRESET_SOURCES` and ``fmus/damper/README.md``.
 PRESETS: dict[str, DamperParams] = {
     "seed": _SEED,
     "spencer1997": _SPENCER1997,
     "lugre_fit_spencer": _LUGRE_FIT_SPENCER,
+    "lugre_fit_benchmark": _LUGRE_FIT_BENCHMARK,
 }
 
 #: One-line source of each preset.
@@ -365,6 +385,8 @@ PRESET_SOURCES: dict[str, str] = {
     "spencer1997": "Spencer, Dyke, Sain & Carlson (1997), ASCE J. Eng. Mech. 123(3), as "
                    "reproduced in DESIGN.md sec 3",
     "lugre_fit_spencer": "least-squares fit to 'spencer1997' by scripts/fit_lugre_to_spencer.py",
+    "lugre_fit_benchmark": "least-squares fit to 'spencer1997' as the default benchmark drives it (its "
+                           "training motions) by scripts/fit_lugre_to_benchmark.py",
 }
 
 
