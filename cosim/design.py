@@ -1,7 +1,8 @@
 """The design objective: how well one controller parameter set does on a set of ground motions.
 
 An *evaluation* runs one strategy with one set of MRController.fmu parameters on every motion of
-a list and scores it against the uncontrolled structure on the same motions::
+a list (or every sampled plant and motion of an ensemble) and scores it against the uncontrolled
+structure on the same motions (and plants)::
 
     score = mean over motions of ( mean over floors of peak |xa''_i| / uncontrolled peak
                                  + mean over floors of RMS xa''_i / uncontrolled RMS ) / 2
@@ -47,9 +48,17 @@ class Evaluation:
     error: str = ""
 
 
+_SECTIONS = ("structure", "damper", "ground_motion", "simulation")
+
+
 def _motion_scenario(base: sc.Scenario, motion: Mapping) -> sc.Scenario:
-    g = dict(motion)
-    return base.replace(ground_motion=g) if g else base
+    """The base scenario on one case: ``motion`` holds ``[ground_motion]`` keys, or scenario
+    sections (``ground_motion``, ``structure``, ``damper``, ``simulation``: a sampled plant of an
+    ensemble, :func:`cosim.ensemble.sample_parameters`)."""
+    m = dict(motion)
+    if any(k in _SECTIONS for k in m):
+        return base.replace(**m)
+    return base.replace(ground_motion=m) if m else base
 
 
 def _accel_outputs(n: int, with_damper: bool) -> tuple:

@@ -31,7 +31,8 @@ the same spec replays the optimizer from these lines without re-running them and
 interrupted study resumes to the result of an uninterrupted one; another spec in the same folder
 is refused), ``best_parameters.toml`` (one table per strategy keyed by MRController.fmu
 parameter names: paste one into a scenario's ``[controller.parameters]``), ``summary.md`` and
-``summary.json`` (default against tuned, per phase and per motion), ``convergence.png``.
+``summary.json`` (default against tuned, per phase and per motion; on the ensemble the median
+and the 5 and 95 % percentiles of the per-sample objective), ``convergence.png``.
 
 Spec file (TOML; unknown keys and bad values are one-line :class:`StudyError` naming the file
 and the key, before anything is written)::
@@ -44,7 +45,9 @@ and the key, before anything is written)::
     scenario = "default"        # base scenario (shipped name or path); backend "compiled" is used
     objective = "peak+rms"      # or "peak", "rms"
     max_peak_force_N = 0.0      # > 0: the constraint above
-    strategies = ["passive", "clipped-optimal", "adaptive"]
+    strategies = ["passive", "clipped-optimal", "adaptive"]   # or labels of [designs]
+    ensemble = ""               # an ensemble spec (name or path): its sampled plants and motions
+    ensemble_samples = 40       #   held out too, scored like the test motions (default: its samples)
 
     [[train]]                   # motions: a label and [ground_motion] keys of a scenario
     label = "El Centro"
@@ -92,7 +95,7 @@ EVALUATIONS_FILE = "evaluations.jsonl"
 OBJECTIVES = ("peak+rms", "peak", "rms")
 PENALTY = 10.0
 _SCALES = ("log", "linear")
-_PHASES = ("train", "validation", "test")
+_PHASES = ("train", "validation", "test", "ensemble")
 
 
 class StudyError(ValueError):
@@ -138,6 +141,8 @@ class StudySpec:
     validation: tuple
     test: tuple
     spaces: tuple       # ((label, (Dimension, ...)), ...)
+    ensemble: tuple = ()  # (("sample i", {scenario sections}), ...): the sampled plants and motions
+    ensemble_name: str = ""
     designs: tuple = ()  # ((label, strategy, ((fixed parameter, value), ...)), ...)
     origin: str = "spec"
 
@@ -274,7 +279,8 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
     """Check a parsed spec (module docstring); raise StudyError on the first problem."""
     w = origin
     _keys(w, data, {"name", "seed", "budget", "population", "candidates", "scenario", "objective",
-                    "max_peak_force_N", "strategies", "designs", "train", "validation", "test", "space"})
+                    "max_peak_force_N", "strategies", "designs", "train", "validation", "test", "space",
+                    "ensemble", "ensemble_samples"})
     name = data.get("name", name)
     if not isinstance(name, str) or not name:
         raise _fail(w, "name", name, "expected a non-empty string")
@@ -322,7 +328,22 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
             or any(s not in labels for s in strategies)):
         raise _fail(w, "strategies", strategies, f"expected distinct entries of {sorted(labels)} (strategies, "
                                                  "or labels of [designs])")
-    motions = {phase: _motions(f"{w} [[{phase}]]", data.get(phase), base, base_dir) for phase in _PHASES}
+    motions = {phase: _motions(f"{w} [[{phase}]]", data.get(phase), base, base_dir) for phase in _PHASES[:3]}
+    ens_ref = data.get("ensemble", "")
+    ensemble_cases = ()
+    if ens_ref:
+        from . import ensemble as ens
+
+        if not isinstance(ens_ref, str):
+            raise _fail(w, "ensemble", ens_ref, "expected an ensemble spec name or path")
+        ens_path = Path(base_dir) / ens_ref
+        try:
+            espec = ens.load_spec(ens_path if ens_path.is_file() else ens_ref)
+        except ens.EnsembleError as exc:
+            raise StudyError(f"{w}: ensemble = {ens_ref!r}: {exc}") from None
+        n_samples = _int(w, "ensemble_samples", data.get("ensemble_samples", espec.samples), 1)
+        ensemble_cases = tuple((f"sample {i} ({ens.sample_parameters(espec, i)['motion']})",
+                                ens.sample_parameters(espec, i)["scenario_changes"]) for i in range(n_samples))
     space_raw = data.get("space", {})
     _keys(f"{w} [space]", space_raw, labels)
     spaces = []
@@ -335,7 +356,8 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
     return StudySpec(name=name, seed=seed, budget=budget, population=population, candidates=candidates,
                      base=base, base_name=base_ref, objective=objective, max_peak_force_N=float(force),
                      strategies=tuple(strategies), train=motions["train"], validation=motions["validation"],
-                     test=motions["test"], spaces=tuple(spaces), designs=tuple(designs), origin=origin)
+                     test=motions["test"], spaces=tuple(spaces), designs=tuple(designs), ensemble=ensemble_cases,
+                     ensemble_name=ens_ref, origin=origin)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -370,9 +392,7 @@ def score_of(spec: StudySpec, ev: "design.Evaluation") -> float:
     parts = []
     excess = 0.0
     for label, m in ev.motions.items():
-        n = len(m["peak"])
-        peak, rms = sum(m["peak"]) / n, sum(m["rms"]) / n
-        parts.append({"peak+rms": (peak + rms) / 2.0, "peak": peak, "rms": rms}[spec.objective])
+        parts.append(_case_score(spec, m))
         if spec.max_peak_force_N > 0 and m["peak_force_N"] > spec.max_peak_force_N:
             excess = max(excess, m["peak_force_N"] / spec.max_peak_force_N - 1.0)
     value = sum(parts) / len(parts)
@@ -552,7 +572,8 @@ def run_study(spec: StudySpec, out_dir, *, scheduler: Optional[str] = None, work
                          "chosen": {"x": chosen, "parameters": parameters_of(spec, strategy, chosen),
                                     "candidate": best, "is_default": chosen is None}}
                 for label, x in (("default", None), ("tuned", chosen)):
-                    entry[label] = {phase: _phase_row(ev.run(strategy, phase, [x])[0]) for phase in _PHASES}
+                    entry[label] = {phase: _phase_row(ev.run(strategy, phase, [x])[0], spec)
+                                    for phase in _PHASES if spec.motions(phase)}
                 summary["strategies"][strategy] = entry
             summary["wall_time_s"] = time.perf_counter() - t0
     finally:
@@ -584,8 +605,18 @@ def candidates(spec: StudySpec, label: str, rows: dict) -> list:
     return out
 
 
-def _phase_row(row: dict) -> dict:
-    return {"score": row["score"], "motions": row["motions"], "error": row["error"]}
+def _phase_row(row: dict, spec: StudySpec) -> dict:
+    out = {"score": row["score"], "motions": row["motions"], "error": row["error"]}
+    if row["motions"]:
+        per = [_case_score(spec, m) for m in row["motions"].values()]
+        out["percentiles_5_50_95"] = [float(v) for v in np.percentile(per, [5.0, 50.0, 95.0])]
+    return out
+
+
+def _case_score(spec: StudySpec, m: dict) -> float:
+    n = len(m["peak"])
+    peak, rms = sum(m["peak"]) / n, sum(m["rms"]) / n
+    return {"peak+rms": (peak + rms) / 2.0, "peak": peak, "rms": rms}[spec.objective]
 
 
 def _toml_value(v: float) -> str:
@@ -621,17 +652,24 @@ def write_outputs(spec: StudySpec, summary: dict, rows: dict, out_dir: Path) -> 
 
 def summary_markdown(spec: StudySpec, summary: dict) -> str:
     """The study's tables: per strategy, default and tuned, per phase; then per motion."""
+    phases = [ph for ph in _PHASES if spec.motions(ph)]
     out = [f"Objective `{spec.objective}` (lower is better; 1 = uncontrolled), "
-           f"{spec.population * (spec.budget // spec.population)} evaluations per strategy.", "",
-           "| strategy | design | train | validation | test |", "|---|---|---|---|---|"]
+           f"{spec.population * (spec.budget // spec.population)} evaluations per design.", ""]
+    head = ["train", "validation", "test"]
+    if "ensemble" in phases:
+        head.append(f"ensemble `{spec.ensemble_name}` ({len(spec.ensemble)} samples): median [5 %, 95 %]")
+    out += ["| design | parameters | " + " | ".join(head) + " |", "|---|---|" + "---|" * len(head)]
     for strategy, e in summary["strategies"].items():
         for label in ("default", "tuned"):
-            out.append(f"| {strategy} | {label} | " + " | ".join(f"{e[label][ph]['score']:.4f}" for ph in _PHASES)
-                       + " |")
+            cells = [f"{e[label][ph]['score']:.4f}" for ph in ("train", "validation", "test")]
+            if "ensemble" in phases:
+                p5, p50, p95 = e[label]["ensemble"]["percentiles_5_50_95"]
+                cells.append(f"{p50:.4f} [{p5:.4f}, {p95:.4f}]")
+            out.append(f"| {strategy} | {label} | " + " | ".join(cells) + " |")
     out += ["", "Per motion: mean over floors of peak / uncontrolled peak and of RMS / uncontrolled RMS.", "",
             "| phase | motion | " + " | ".join(f"{s} {d}" for s in summary["strategies"] for d in ("default", "tuned"))
             + " |", "|---|---|" + "---|" * (2 * len(summary["strategies"]))]
-    for phase in _PHASES:
+    for phase in ("train", "validation", "test"):
         for label, _ in spec.motions(phase):
             cells = []
             for e in summary["strategies"].values():

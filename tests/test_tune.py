@@ -33,6 +33,8 @@ TINY = """
     population = 8
     candidates = 2
     strategies = ["passive", "adaptive"]
+    ensemble = "default"
+    ensemble_samples = 3
 
     [[train]]
     label = "noise 1"
@@ -194,3 +196,17 @@ def test_cli_tune_writes_parameters_a_scenario_can_load(tmp_path, capsys):
     ref = design.references(spec.base, spec.train)[label][0]
     assert [p / q for p, q in zip(peaks, ref)] == tuned["motions"][label]["peak"]
     assert (out / "convergence.png").stat().st_size > 10_000
+    # the ensemble phase: the sampled plants of the shipped ensemble spec, the same for every design
+    from cosim import ensemble
+
+    espec = ensemble.load_spec("default")
+    ens = summary["strategies"]["adaptive"]["tuned"]["ensemble"]
+    assert len(ens["motions"]) == 3
+    first = ensemble.sample_parameters(espec, 0)["scenario_changes"]
+    s0 = sc.validate(espec.base.replace(**first).replace(
+        controller={"strategy": "adaptive", "parameters": best["adaptive"]}, simulation={"backend": "compiled"}))
+    _, r0 = ex.run_scenario(s0, {})
+    u0 = ex.run_scenario(s0.replace(damper={"enabled": False}), {})[1]
+    peak0 = [float(np.max(np.abs(r0.abs_accel_m_per_s2[:, i])) / np.max(np.abs(u0.abs_accel_m_per_s2[:, i])))
+             for i in range(3)]
+    assert peak0 == next(iter(ens["motions"].values()))["peak"]
