@@ -40,8 +40,9 @@ TRAINING_MOTIONS = (("El Centro", {"source": "elcentro"}), ("random", dict(ex.RA
 @dataclass(frozen=True)
 class Evaluation:
     """One parameter set's result: ``score`` (see the module docstring; ``inf`` if a run
-    failed), per motion ``{label: {"peak": [ratio per floor], "rms": [...], "peak_force_N"}}``
-    and ``error`` (the first failed run's message, else "")."""
+    failed), per motion ``{label: {"peak": [ratio per floor], "rms": [...], "peak_force_N",
+    "variation_per_s", "at_bound", "force_nrmse"}}`` (the last three:
+    :func:`identification_diagnostics`) and ``error`` (the first failed run's message, else "")."""
 
     score: float
     motions: dict
@@ -61,9 +62,50 @@ def _motion_scenario(base: sc.Scenario, motion: Mapping) -> sc.Scenario:
     return base.replace(ground_motion=m) if m else base
 
 
+_DAMPER_NAMES = ("sigma_a", "sigma_0", "a0", "sigma_2", "sigma_b")
+#: identification diagnostics are taken after this time [s] (the first seconds are the transient)
+SETTLE_AFTER_S = 2.0
+
+
 def _accel_outputs(n: int, with_damper: bool) -> tuple:
     return tuple(f"structure.absolute_acceleration[{i}]" for i in range(1, n + 1)) + (
-        ("damper.force",) if with_damper else ())
+        ("damper.force", "controller.estimated_force") + tuple(f"controller.damper_estimate.{d}" for d in _DAMPER_NAMES)
+        if with_damper else ())
+
+
+def identification_diagnostics(result, lower: Sequence[float], upper: Sequence[float],
+                               after_s: float = SETTLE_AFTER_S) -> dict:
+    """How the damper estimates behave after ``after_s``: ``variation_per_s`` (largest over the
+    five estimates of the total variation of log10(estimate) per second), ``at_bound`` (largest
+    fraction of the samples an estimate sits at a projection bound, within 1e-9 relative) and
+    ``force_nrmse`` (rms(estimated force - measured force) / rms(measured force)); the estimated
+    force is the controller's prediction at the sample with the previous voltage, the measured
+    one the plant's (for the Bouc-Wen plant, which has no voltage feedthrough, the force the
+    controller measured)."""
+    t = np.asarray(result.time)
+    m = t >= after_s
+    if m.sum() < 2:
+        return {"variation_per_s": 0.0, "at_bound": 0.0, "force_nrmse": 0.0}
+    span = float(t[m][-1] - t[m][0])
+    tv, at = 0.0, 0.0
+    for d, lo, hi in zip(_DAMPER_NAMES, lower, upper):
+        est = np.asarray(result[f"controller.damper_estimate.{d}"])[m]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lg = np.log10(np.abs(est))
+        tv = max(tv, float(np.sum(np.abs(np.diff(lg)))) / span if np.all(np.isfinite(lg)) else math.inf)
+        at = max(at, float(np.mean((est <= lo * (1 + 1e-9)) | (est >= hi * (1 - 1e-9)))))
+    f = np.asarray(result["damper.force"])[m]
+    fhat = np.asarray(result["controller.estimated_force"])[m]
+    nrmse = float(np.sqrt(np.mean((fhat - f) ** 2) / np.mean(f ** 2))) if np.any(f) else 0.0
+    return {"variation_per_s": tv, "at_bound": at, "force_nrmse": nrmse}
+
+
+def _bounds(base: sc.Scenario, params: Mapping) -> tuple:
+    from fmus.controller import mr_controller_fmu as ctl
+
+    start = {v.name: v.start for v in ctl.variable_table(base.structure.stories) if v.causality == "parameter"}
+    p = {**start, **base.controller.parameters, **params}
+    return ([float(p[f"damper_lower.{d}"]) for d in _DAMPER_NAMES], [float(p[f"damper_upper.{d}"]) for d in _DAMPER_NAMES])
 
 
 def _floor_stats(result, n: int) -> tuple:
@@ -129,7 +171,8 @@ def evaluate_many(base: sc.Scenario, strategy: str, parameter_sets: Sequence[Map
                 outcomes.append(exc)
     out = []
     it = iter(outcomes)
-    for _ in parameter_sets:
+    for params in parameter_sets:
+        lower, upper = _bounds(base, params)
         per, total, error = {}, 0.0, ""
         for label, _m in motions:
             got = next(it)
@@ -142,7 +185,8 @@ def evaluate_many(base: sc.Scenario, strategy: str, parameter_sets: Sequence[Map
             pr = [p / q for p, q in zip(peaks, pu)]
             rr = [p / q for p, q in zip(rms, ru)]
             per[label] = {"peak": pr, "rms": rr,
-                          "peak_force_N": float(np.max(np.abs(np.asarray(result["damper.force"]))))}
+                          "peak_force_N": float(np.max(np.abs(np.asarray(result["damper.force"])))),
+                          **identification_diagnostics(result, lower, upper)}
             total += (sum(pr) / n + sum(rr) / n) / 2.0
         score = math.inf if error else total / len(motions)
         out.append(Evaluation(score, per, error))

@@ -17,8 +17,12 @@ One evaluation = one parameter set of one strategy on every training motion, sco
 :mod:`cosim.design` (``objective = "peak+rms"``, the default: the mean over motions of (mean
 over floors of peak / uncontrolled peak + mean over floors of RMS / uncontrolled RMS) / 2;
 ``"peak"`` or ``"rms"`` alone). An optional constraint ``max_peak_force_N``: a design whose peak
-damper force exceeds it on a training motion scores ``PENALTY`` plus the relative excess. A run
-that fails (e.g. a parameter set the controller refuses) scores ``PENALTY`` + 1.
+damper force exceeds it on a training motion scores ``PENALTY`` plus the relative excess; so
+does an adaptive design whose damper estimates do not settle on ``settle_motion``
+(:func:`cosim.design.identification_diagnostics`: total variation of log10(estimate) per second
+after 2 s above ``max_variation_per_s``, or at a projection bound more than ``max_time_at_bound``
+of the time). A run that fails (e.g. a parameter set the controller refuses) scores
+``PENALTY`` + 1.
 
 Guard against over-fitting: the optimizer sees only the training motions. The validation
 motions choose among the defaults and the best training design at ``candidates`` evenly spaced
@@ -45,6 +49,9 @@ and the key, before anything is written)::
     scenario = "default"        # base scenario (shipped name or path); backend "compiled" is used
     objective = "peak+rms"      # or "peak", "rms"
     max_peak_force_N = 0.0      # > 0: the constraint above
+    settle_motion = ""          # a [[train]] label: there the estimates of every adaptive design
+    max_variation_per_s = 0.0   #   must settle: total variation of log10(estimate) per second after
+    max_time_at_bound = 0.0     #   2 s at most this (> 0), at a projection bound at most this fraction
     strategies = ["passive", "clipped-optimal", "adaptive"]   # or labels of [designs]
     ensemble = ""               # an ensemble spec (name or path): its sampled plants and motions
     ensemble_samples = 40       #   held out too, scored like the test motions (default: its samples)
@@ -136,6 +143,9 @@ class StudySpec:
     base_name: str
     objective: str
     max_peak_force_N: float
+    settle_motion: str      # a training motion's label: the adaptive designs' estimates must settle there
+    max_variation_per_s: float
+    max_time_at_bound: float
     strategies: tuple   # design labels: a strategy name, or a label of [designs]
     train: tuple        # ((label, {ground_motion changes}), ...)
     validation: tuple
@@ -280,7 +290,7 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
     w = origin
     _keys(w, data, {"name", "seed", "budget", "population", "candidates", "scenario", "objective",
                     "max_peak_force_N", "strategies", "designs", "train", "validation", "test", "space",
-                    "ensemble", "ensemble_samples"})
+                    "ensemble", "ensemble_samples", "settle_motion", "max_variation_per_s", "max_time_at_bound"})
     name = data.get("name", name)
     if not isinstance(name, str) or not name:
         raise _fail(w, "name", name, "expected a non-empty string")
@@ -297,6 +307,13 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
     force = data.get("max_peak_force_N", 0.0)
     if isinstance(force, bool) or not isinstance(force, (int, float)) or not (math.isfinite(force) and force >= 0):
         raise _fail(w, "max_peak_force_N", force, "expected a finite number >= 0 (0: no constraint)")
+    limits = {}
+    for key in ("max_variation_per_s", "max_time_at_bound"):
+        v = data.get(key, 0.0)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
+            raise _fail(w, key, v, "expected a finite number >= 0 (0: no constraint)")
+        limits[key] = float(v)
+    settle = data.get("settle_motion", "")
     base_ref = data.get("scenario", "default")
     if not isinstance(base_ref, str):
         raise _fail(w, "scenario", base_ref, "expected a scenario name or path")
@@ -329,6 +346,9 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
         raise _fail(w, "strategies", strategies, f"expected distinct entries of {sorted(labels)} (strategies, "
                                                  "or labels of [designs])")
     motions = {phase: _motions(f"{w} [[{phase}]]", data.get(phase), base, base_dir) for phase in _PHASES[:3]}
+    if settle and settle not in [label for label, _ in motions["train"]]:
+        raise _fail(w, "settle_motion", settle, f"expected the label of a [[train]] motion "
+                                                f"{[label for label, _ in motions['train']]}")
     ens_ref = data.get("ensemble", "")
     ensemble_cases = ()
     if ens_ref:
@@ -355,6 +375,7 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
         spaces.append((strategy, tuple(_dimension(ws, k, v, known) for k, v in table.items())))
     return StudySpec(name=name, seed=seed, budget=budget, population=population, candidates=candidates,
                      base=base, base_name=base_ref, objective=objective, max_peak_force_N=float(force),
+                     settle_motion=settle, **limits,
                      strategies=tuple(strategies), train=motions["train"], validation=motions["validation"],
                      test=motions["test"], spaces=tuple(spaces), designs=tuple(designs), ensemble=ensemble_cases,
                      ensemble_name=ens_ref, origin=origin)
@@ -385,16 +406,22 @@ def parameters_of(spec: StudySpec, label: str, x: Optional[Sequence[float]]) -> 
     return out
 
 
-def score_of(spec: StudySpec, ev: "design.Evaluation") -> float:
-    """The spec's objective of one evaluation (module docstring)."""
+def score_of(spec: StudySpec, ev: "design.Evaluation", label: str = "") -> float:
+    """The spec's objective of one evaluation of design ``label`` (module docstring): the mean
+    over motions, or ``PENALTY`` plus the relative excess over a constraint it breaks."""
     if ev.error:
         return PENALTY + 1.0
     parts = []
     excess = 0.0
-    for label, m in ev.motions.items():
+    for motion, m in ev.motions.items():
         parts.append(_case_score(spec, m))
         if spec.max_peak_force_N > 0 and m["peak_force_N"] > spec.max_peak_force_N:
-            excess = max(excess, m["peak_force_N"] / spec.max_peak_force_N - 1.0)
+            excess += m["peak_force_N"] / spec.max_peak_force_N - 1.0
+        if motion == spec.settle_motion and spec.strategy_of(label) == "adaptive":
+            if spec.max_variation_per_s > 0 and m["variation_per_s"] > spec.max_variation_per_s:
+                excess += m["variation_per_s"] / spec.max_variation_per_s - 1.0
+            if spec.max_time_at_bound > 0 and m["at_bound"] > spec.max_time_at_bound:
+                excess += m["at_bound"] / spec.max_time_at_bound - 1.0
     value = sum(parts) / len(parts)
     return PENALTY + excess if excess > 0 else value
 
@@ -469,7 +496,7 @@ class _Evaluator:
             evs = [e for chunk in results for e in chunk]
             for (k, x), params, ev in zip(todo, sets, evs):
                 row = {"strategy": strategy, "phase": phase, "x": None if x is None else [float(u) for u in x],
-                       "parameters": params, "score": score_of(self.spec, design.Evaluation(**ev)),
+                       "parameters": params, "score": score_of(self.spec, design.Evaluation(**ev), strategy),
                        "motions": ev["motions"], "error": ev["error"]}
                 self.fh.write(json.dumps(row, separators=(",", ":")) + "\n")
                 self.fh.flush()
@@ -574,6 +601,7 @@ def run_study(spec: StudySpec, out_dir, *, scheduler: Optional[str] = None, work
                 for label, x in (("default", None), ("tuned", chosen)):
                     entry[label] = {phase: _phase_row(ev.run(strategy, phase, [x])[0], spec)
                                     for phase in _PHASES if spec.motions(phase)}
+                    entry[label]["identification"] = identification_report(spec, strategy, entry[label])
                 summary["strategies"][strategy] = entry
             summary["wall_time_s"] = time.perf_counter() - t0
     finally:
@@ -585,6 +613,24 @@ def run_study(spec: StudySpec, out_dir, *, scheduler: Optional[str] = None, work
         progress(total, total)
     summary["files"] = [str(p) for p in write_outputs(spec, summary, rows, out_dir)]
     return summary
+
+
+def identification_report(spec: StudySpec, label: str, phases: dict) -> dict:
+    """The damper estimates of a design on each training motion (variation per second, time at
+    a bound, force prediction NRMSE after 2 s) and, for an adaptive design with adaptation, the
+    force prediction NRMSE of the same design with every adaptation gain 0 (the frozen prior):
+    the identification must predict no worse than that."""
+    from .experiments import FROZEN_GAINS
+
+    out = {motion: {k: m[k] for k in ("variation_per_s", "at_bound", "force_nrmse")}
+           for motion, m in phases["train"]["motions"].items()}
+    if spec.strategy_of(label) != "adaptive":
+        return out
+    params = phases["train"]["parameters"]
+    frozen = design.evaluate(spec.base, "adaptive", {**params, **FROZEN_GAINS}, spec.train)
+    for motion, m in frozen.motions.items():
+        out[motion]["force_nrmse_frozen"] = m["force_nrmse"]
+    return out
 
 
 def candidates(spec: StudySpec, label: str, rows: dict) -> list:
@@ -606,7 +652,7 @@ def candidates(spec: StudySpec, label: str, rows: dict) -> list:
 
 
 def _phase_row(row: dict, spec: StudySpec) -> dict:
-    out = {"score": row["score"], "motions": row["motions"], "error": row["error"]}
+    out = {"score": row["score"], "motions": row["motions"], "error": row["error"], "parameters": row["parameters"]}
     if row["motions"]:
         per = [_case_score(spec, m) for m in row["motions"].values()]
         out["percentiles_5_50_95"] = [float(v) for v in np.percentile(per, [5.0, 50.0, 95.0])]
@@ -677,6 +723,20 @@ def summary_markdown(spec: StudySpec, summary: dict) -> str:
                     m = e[d][phase]["motions"].get(label)
                     cells.append("-" if m is None else f"{np.mean(m['peak']):.3f} / {np.mean(m['rms']):.3f}")
             out.append(f"| {phase} | {label} | " + " | ".join(cells) + " |")
+    out += ["", "The damper estimates after 2 s of each training motion (variation: total variation of "
+            "log10(estimate) per second, the largest of the five; at bound: the largest fraction of the time "
+            "an estimate sits at a projection bound; NRMSE: force prediction error, with adaptation and with "
+            "every adaptation gain 0):", "",
+            "| design | parameters | motion | variation [1/s] | at bound | NRMSE | NRMSE frozen |",
+            "|---|---|---|---|---|---|---|"]
+    for strategy, e in summary["strategies"].items():
+        if spec.strategy_of(strategy) != "adaptive":
+            continue
+        for label in ("default", "tuned"):
+            for motion, d in e[label]["identification"].items():
+                frozen = d.get("force_nrmse_frozen")
+                out.append(f"| {strategy} | {label} | {motion} | {d['variation_per_s']:.2f} | {d['at_bound']:.2f} | "
+                           f"{d['force_nrmse']:.3f} | {'-' if frozen is None else f'{frozen:.3f}'} |")
     out += ["", "Chosen parameters (MRController.fmu names):", ""]
     for strategy, e in summary["strategies"].items():
         params = ", ".join(f"`{k}` = {v:.6g}" for k, v in sorted(e["chosen"]["parameters"].items())) or "-"
