@@ -57,6 +57,7 @@ _C_SCALARS = {
     "max_abs_displacement_m": "max_abs_displacement_m",
     "max_abs_velocity_m_per_s": "max_abs_velocity_m_per_s",
     "max_abs_accel_m_per_s2": "max_abs_accel_m_per_s2", "max_abs_force_N": "max_abs_force_N",
+    "dead_zone_N": "dead_zone_N", "leakage_per_s": "leakage_per_s", "gain_margin": "gain_margin",
 }
 _C_VECTORS = {
     "Gamma_diag": "Gamma_diag", "P_diag": "P_diag", "damper_initial_estimates": "damper_initial",

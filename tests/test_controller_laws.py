@@ -783,3 +783,292 @@ def test_balanced_scale_equalises_term_rms():
         z = dm.lugre_z_step(z, xd, NOMINAL.a0_per_m, H)
     rms = np.sqrt(np.mean((np.array(rows) * S) ** 2, axis=0))
     np.testing.assert_allclose(rms, rms.mean(), rtol=1e-12)
+
+
+# ------------------------------------------------------------------------- robust modifications
+# Dead zone, leakage and gain margin of the gradient law (README section 4.6; Ioannou & Sun 1996,
+# ch. 8). Each is off at its default.
+
+_STATE_V, _STATE_Z, _STATE_W, _STATE_TH = 0, 1, 2, slice(3, 8)
+
+
+def _with_state(law, v_prev=None, z=None, w=None, theta=None):
+    """Overwrite entries of the law's state (layout: MRControllerLaw.state_names)."""
+    s = list(law.get_state())
+    if v_prev is not None:
+        s[_STATE_V] = v_prev
+    if z is not None:
+        s[_STATE_Z] = z
+    if w is not None:
+        s[_STATE_W] = w
+    if theta is not None:
+        s[_STATE_TH] = list(theta)
+    law.set_state(s)
+
+
+def _predicted_force(law, xd):
+    """f_hat = theta_hat . phi(z_hat, x', v_k-1) with the damper module's regressor (paper eq 3)."""
+    s = law.get_state()
+    phi = dm.lugre_regressor(s[_STATE_Z], xd, s[_STATE_V])
+    return float(np.dot(law.theta_M_hat, phi))
+
+
+def _sliding_velocity(n):
+    """Damper velocity that never comes near 0 (|x'| >= 0.1 m/s, sign reversals at 2 Hz): the
+    nominal model's force then has the sign of x' and a magnitude between ~290 N (sliding,
+    sa/a0 + s2 x') and ~2.4 kN (just after a reversal), whatever z_hat."""
+    s = np.sin(2 * np.pi * 2.0 * np.arange(n) * H)
+    return np.sign(s + 1e-300) * (0.1 + 0.1 * np.abs(s))
+
+
+def test_dead_zone_stops_adaptation_while_the_error_is_inside_the_bound():
+    # |eps| <= d0 at every step: the estimates do not move at all (==), whatever the regressor;
+    # the same forces without the dead zone do move them (the test has teeth).
+    d0 = 40.0
+    xd, volt = _pe_damper_input(NOMINAL.a0_per_m, 2.0, seed=2)
+    rng = np.random.default_rng(5)
+    law = cl.MRControllerLaw(_cfg(strategy=cl.STRATEGY_PASSIVE, dead_zone_N=d0), 3)
+    th0 = law.theta_M_hat
+    forces = []
+    for k in range(len(xd)):
+        # target error within 0.99 d0: the law's own rounding of f_hat (1e-12 N) cannot push it out
+        f = _predicted_force(law, xd[k]) - rng.uniform(-0.99, 0.99) * d0
+        forces.append(f)
+        eps = law.step_identification(xd[k], f, volt[k], H)
+        assert abs(eps) <= d0
+        assert law.theta_M_hat == th0
+    free = cl.MRControllerLaw(_cfg(strategy=cl.STRATEGY_PASSIVE), 3)
+    for k in range(len(xd)):
+        free.step_identification(xd[k], forces[k], volt[k], H)
+    assert np.max(np.abs(np.array(free.theta_M_hat) / np.array(th0) - 1.0)) > 1e-3
+
+
+def test_dead_zone_update_equals_the_shifted_error_without_dead_zone():
+    """A constant error eps ~ 40 N > d0 = 25 N: the law with the dead zone takes exactly the
+    steps of a law without it that sees the error eps - d0, bit for bit, over 1500 steps.
+
+    Exactness (no tolerance): the forces are integers, so f and f + d0 are exact; with |f_hat|
+    > 81 N (asserted; it stays above ~120 N here) the errors f_hat - f (~40 N) and
+    f_hat - (f + d0) (~15 N) are exact differences of numbers within a factor 2 (Sterbenz), and
+    so is eps - d0 inside the law (d0 <= eps <= 2 d0). The observer gain L is 0 (default), so
+    the raw eps, which drives eq 4, does not enter z_hat.
+    """
+    d0 = 25.0
+    n = 1500
+    xd = _sliding_velocity(n)
+    volt = np.repeat(np.random.default_rng(4).uniform(0.0, VMAX, n // 20 + 1), 20)[:n]
+    a = cl.MRControllerLaw(_cfg(strategy=cl.STRATEGY_PASSIVE, dead_zone_N=d0), 3)
+    b = cl.MRControllerLaw(_cfg(strategy=cl.STRATEGY_PASSIVE), 3)
+    th0 = np.array(a.theta_M_hat)
+    for k in range(n):
+        fhat = _predicted_force(a, xd[k])
+        assert abs(fhat) > 81.0
+        f = float(round(fhat)) - 40.0
+        ea = a.step_identification(xd[k], f, volt[k], H)
+        eb = b.step_identification(xd[k], f + d0, volt[k], H)
+        assert ea > d0 and eb == ea - d0
+        assert a.get_state()[:8] == b.get_state()[:8]  # v_prev, z_hat, w, theta_M
+    assert np.max(np.abs(np.array(a.theta_M_hat) / th0 - 1.0)) > 1e-2  # it did adapt
+
+
+def test_leakage_decays_toward_the_initial_estimates_geometrically():
+    """psi = 0 (x' = 0 and z_hat = 0, so every regressor entry and the a0 sensitivity vanish):
+    only the leakage acts, theta_k - theta0 = (1 - h sigma)^k (theta_0 - theta0), here over
+    2000 steps (h sigma = 2e-3, a decay to e^-4).
+
+    Tolerance: each step rounds three operations on numbers of the size of theta (<= 1.5 ulp
+    each), so after k steps the recurrence is within 4 (k + 1) eps max|theta| of the closed
+    form (whose own power is accurate to a few eps).
+    """
+    sigma = 2.0
+    cfg = _cfg(strategy=cl.STRATEGY_PASSIVE, leakage_per_s=sigma)
+    law = cl.MRControllerLaw(cfg, 3)
+    th0 = np.array(cfg.theta_M0())
+    start = th0 * np.array([2.0, 0.5, 3.0, 1.5, 0.3])
+    lo, hi = cfg.theta_M_bounds()
+    assert np.all(start > lo) and np.all(start < hi)  # the projection stays inactive
+    _with_state(law, z=0.0, w=0.0, theta=start)
+    scale = np.max(np.abs(start))
+    for k in range(1, 2001):
+        law.step_identification(0.0, 0.0, 1.0, H)
+        expected = th0 + (1.0 - H * sigma) ** k * (start - th0)
+        np.testing.assert_allclose(law.theta_M_hat, expected, rtol=0,
+                                   atol=4 * (k + 1) * EPS * scale)
+    assert np.all(np.abs(np.array(law.theta_M_hat) - th0) < 0.02 * np.abs(start - th0))
+
+
+def test_leakage_step_size_limit():
+    # h sigma < 1: the limit 1/sigma, enforced by validate_step_size (and by step) with a message
+    # naming the parameter; 1e-3 s * 1000 1/s = 1.0 exactly in floating point.
+    cfg = _cfg(leakage_per_s=1000.0)
+    assert cl.step_size_limits(cfg)["leakage"] == 1e-3
+    assert cl.step_size_limits(cl.ControllerConfig())["leakage"] == math.inf
+    cl.validate_step_size(cfg, 0.999e-3)
+    for h in (1e-3, 1.5e-3):
+        with pytest.raises(ValueError) as err:
+            cl.validate_step_size(cfg, h)
+        msg = str(err.value)
+        assert msg.startswith(f"dt_s = {h!r} s: too large for the leakage")
+        assert "leakage_per_s" in msg and "identification.leakage" in msg and "must be < 1" in msg
+        assert repr(h * 1000.0) in msg
+    law = cl.MRControllerLaw(cfg, 3)
+    with pytest.raises(ValueError, match="leakage"):
+        law.step(0, 0, 0, 0, 0, 0, [0.0] * 3, 1e-3)
+    assert law.get_state() == cl.MRControllerLaw(cfg, 3).get_state()  # rejected: nothing changed
+    law.step(0, 0, 0, 0, 0, 0, [0.0] * 3, 0.5e-3)
+
+
+@pytest.mark.parametrize("gain_margin", [0.1, 0.3, 0.5, 0.8])
+def test_gain_margin_caps_the_normalised_step_gain(gain_margin):
+    """On random regressors (sliding and pre-sliding states, random voltages, random Gamma up to
+    h Gamma = 1.95) the step the law takes has the normalised gain g_eff = h psi^T Gamma_eff psi
+    / N^2 = min(g, 2 gain_margin), g that of the plain law, recovered from the estimates: with
+    Delta vartheta = Delta theta / S, g_eff = -psi . Delta vartheta / eps.
+
+    Tolerance 1e-9 relative: Delta theta is a difference of estimates, each rounded to 1 ulp. The
+    errors are 1e-4..5e-4 of |psi| (then even s0_hat, whose vartheta is only 3e-3 of the others,
+    moves by < 10 %, so the projection stays inactive): the entries that carry psi . Delta
+    vartheta change by >= ~1e-5 relative, which gives g_eff to ~1e-11.
+    """
+    rng = np.random.default_rng(int(gain_margin * 10))
+    a0 = NOMINAL.a0_per_m
+    capped = 0
+    for _ in range(5):
+        gam = tuple(rng.uniform(0.0, 1.95 / H, 5))
+        cfg = _cfg(strategy=cl.STRATEGY_PASSIVE, Gamma_diag=gam, gain_margin=gain_margin)
+        law = cl.MRControllerLaw(cfg, 3)
+        S = np.array(cfg.theta_M_scale())
+        th0 = np.array(cfg.theta_M0())
+        lo, hi = cfg.theta_M_bounds()
+        saved = law.get_state()
+        for _ in range(40):
+            law.set_state(saved)
+            z = rng.uniform(-1.0, 1.0) / a0
+            xd = rng.choice([-1.0, 1.0]) * rng.uniform(0.005, 0.3)
+            v = rng.uniform(0.0, VMAX)
+            _with_state(law, v_prev=v, z=z, w=0.0)  # w = 0: the theta3 entry is -|x'| z_hat
+            psi = S * np.array(dm.lugre_regressor(z, xd, v))
+            n2 = cfg.mu + psi @ psi
+            e_target = rng.choice([-1.0, 1.0]) * rng.uniform(1e-4, 5e-4) * math.sqrt(n2)
+            f = _predicted_force(law, xd) - e_target
+            eps = law.step_identification(xd, f, 1.0, H)
+            th = np.array(law.theta_M_hat)
+            assert np.all(th > lo) and np.all(th < hi)
+            g = H * np.sum(np.array(gam) * psi * psi) / n2
+            g_eff = -(psi @ ((th - th0) / S)) / eps
+            assert g_eff <= 2.0 * gain_margin * (1 + 1e-9)
+            assert g_eff == pytest.approx(min(g, 2.0 * gain_margin), rel=1e-9)
+            capped += g > 2.0 * gain_margin
+    assert capped > 10  # the cap did act
+
+
+def test_gain_margin_one_is_the_plain_law_bit_for_bit():
+    # gain_margin = 1 (the default): the update is the plain eq 5, here with h Gamma = 1.98 where
+    # the gain h psi^T Gamma psi / N^2 reaches ~2 (a cap at any g < 2 would act), written out in
+    # the operation order of README 4.1: a = S phi, N2 = mu + a.a, k = h eps / N2,
+    # theta_i - k S_i Gamma_i a_i. Compared with == on random states.
+    rng = np.random.default_rng(12)
+    gam = 1.98 / H
+    cfg = _cfg(strategy=cl.STRATEGY_PASSIVE, Gamma_diag=(gam,) * 5, gain_margin=1.0,
+               a0_sensitivity=False)
+    law = cl.MRControllerLaw(cfg, 3)
+    S = cfg.theta_M_scale()
+    th0 = cfg.theta_M0()
+    lo, hi = cfg.theta_M_bounds()
+    saved = law.get_state()
+    top = 0.0
+    for _ in range(300):
+        law.set_state(saved)
+        z = rng.uniform(-1.0, 1.0) / NOMINAL.a0_per_m
+        xd = rng.choice([-1.0, 1.0]) * rng.uniform(0.005, 0.3)
+        v = rng.uniform(0.0, VMAX)
+        _with_state(law, v_prev=v, z=z)
+        f = _predicted_force(law, xd) - rng.uniform(-20.0, 20.0)
+        eps = law.step_identification(xd, f, 1.0, H)
+        phi = (z, z * v, -abs(xd) * z, xd, xd * v)
+        a = [S[i] * phi[i] for i in range(5)]
+        n2 = cfg.mu + (a[0] * a[0] + a[1] * a[1] + a[2] * a[2] + a[3] * a[3] + a[4] * a[4])
+        k = H * eps / n2
+        expected = tuple(min(max(th0[i] - k * (S[i] * (gam * a[i])), lo[i]), hi[i])
+                         for i in range(5))
+        assert law.theta_M_hat == expected
+        top = max(top, H * gam * sum(x * x for x in a) / n2)
+    assert top > 1.9
+
+
+def test_robust_step_equals_the_formula():
+    # One step with all three terms active against the formula written with numpy:
+    # theta+ = theta - c h S Gamma S phi eps_d / N^2 - h sigma (theta - theta0),
+    # c = min(1, 2 gain_margin / g), eps_d = eps - d0 (eps > d0; eps_d = 3 N, small enough that
+    # the projection stays inactive). 1e-13 relative (numpy's operation order differs from the
+    # law's by a few roundings).
+    init = _physical(NOMINAL)
+    cfg = _cfg(strategy=cl.STRATEGY_PASSIVE, damper_initial_estimates=tuple(init),
+               a0_sensitivity=False, Gamma_diag=(1500.0, 1600.0, 1700.0, 1800.0, 1900.0), mu=3.0,
+               dead_zone_N=22.0, leakage_per_s=50.0, gain_margin=0.2)
+    law = cl.MRControllerLaw(cfg, 3)
+    th0 = np.array(cfg.theta_M0())
+    th = th0 * np.array([1.1, 0.9, 1.05, 0.95, 1.1])
+    _with_state(law, v_prev=1.2, z=1.5e-5, theta=th)
+    xd = 0.12
+    phi = np.array(dm.lugre_regressor(1.5e-5, xd, 1.2))
+    f = th @ phi - 25.0  # eps = 25 N > d0 = 22 N
+    eps = law.step_identification(xd, f, 0.5, H)
+    assert eps == pytest.approx(25.0, rel=1e-12)
+    S = np.array(cfg.theta_M_scale())
+    G = np.array(cfg.Gamma_diag)
+    psi = S * phi
+    n2 = cfg.mu + psi @ psi
+    g = H * np.sum(G * psi * psi) / n2
+    assert g > 0.4  # the cap acts
+    c = min(1.0, 0.4 / g)
+    expected = th - c * H * S * G * psi * (eps - 22.0) / n2 - H * 50.0 * (th - th0)
+    np.testing.assert_allclose(law.theta_M_hat, expected, rtol=1e-13)
+
+
+@pytest.mark.parametrize("kw", [dict(strategy=cl.STRATEGY_ADAPTIVE),
+                                dict(strategy=cl.STRATEGY_ADAPTIVE, lambda1=0.5, lambda2=1.2,
+                                     observer_gain_L=5e-5),
+                                dict(strategy=cl.STRATEGY_CLIPPED_OPTIMAL)])
+def test_robust_terms_off_by_default_and_inert_when_negligible(kw):
+    """The defaults are off: a law with the three parameters given explicitly at their defaults
+    and a law with each switched on at a value too small to change any rounded result run bit
+    for bit like the default law (the existing tests pin the default law's behaviour).
+
+    Negligible, and why: d0 = 1e-300 N is below half an ulp of every non-zero |eps| of the run
+    (asserted: |eps| > 1e-280 N), so eps - d0 rounds to eps; h sigma |theta - theta0| <= 1e-303
+    x 1e9 is far below half an ulp of theta (>= the lower bounds, all > 1e2); with h Gamma = 1
+    the gain is |psi_N|^2 < 1 (and < 1/lambda2 with eq 6), below the cap 2 (1 - 2^-53).
+    """
+    rng = np.random.default_rng(9)
+    data = [_random_measurements(rng, 3, huge=False) for _ in range(1500)]
+    base = _cfg(**kw)
+    explicit = _cfg(**kw, dead_zone_N=0.0, leakage_per_s=0.0, gain_margin=1.0)
+    assert base.dead_zone_N == 0.0 and base.leakage_per_s == 0.0 and base.gain_margin == 1.0
+    tiny = _cfg(**kw, dead_zone_N=1e-300, leakage_per_s=1e-300, gain_margin=1.0 - 2.0 ** -53)
+    laws = [cl.MRControllerLaw(c, 3) for c in (base, explicit, tiny)]
+    assert laws[2]._d0 > 0.0 and laws[2]._sigma > 0.0 and laws[2]._gm < 1.0  # every branch taken
+    for m in data:
+        out = [law.step(*m[:6], m[6:].tolist(), H) for law in laws]
+        assert out[0] == out[1] == out[2]
+        e = laws[0].identification_error_N
+        assert e == 0.0 or abs(e) > 1e-280
+        st = laws[0].get_state()
+        assert laws[1].get_state() == st and laws[2].get_state() == st
+
+
+@pytest.mark.parametrize("field,value,fragment", [
+    ("dead_zone_N", -1.0, "must be finite and >= 0"),
+    ("dead_zone_N", math.inf, "must be finite"),
+    ("leakage_per_s", -0.5, "must be finite and >= 0"),
+    ("leakage_per_s", math.nan, "must be finite"),
+    ("gain_margin", 0.0, "0 < gain_margin <= 1"),
+    ("gain_margin", 1.5, "0 < gain_margin <= 1"),
+    ("gain_margin", "x", "must be a real number"),
+])
+def test_robust_parameter_validation_messages(field, value, fragment):
+    with pytest.raises(ValueError) as err:
+        _cfg(**{field: value})
+    msg = str(err.value)
+    assert msg.startswith(f"ControllerConfig.{field} = {value!r}")
+    assert fragment in msg

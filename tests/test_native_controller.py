@@ -186,6 +186,79 @@ def test_step_size_changes_and_limits_agree(fmu_paths, native_fmu):
     assert runs[1][1].split("step rejected: ")[-1] == runs[0][1].split("step rejected: ")[-1]
 
 
+ROBUST_VARIANTS = {
+    # each robust modification of the gradient law alone (fmus/controller/README.md section 4.6),
+    # at values where it acts on these inputs, then all three with eq 6 and the observer gain
+    "dead zone": {"identification.dead_zone": 25.0},
+    "leakage": {"identification.leakage": 5.0},
+    "gain margin": {"identification.gain_margin": 0.3},
+    "all three+eq6+observer": {"identification.dead_zone": 10.0, "identification.leakage": 20.0,
+                               "identification.gain_margin": 0.2, "identification.lambda1": 0.5,
+                               "identification.lambda2": 1.2, "identification.L": 5e-5},
+}
+ROBUST_NAMES = ("identification.dead_zone", "identification.leakage", "identification.gain_margin")
+
+
+@pytest.mark.parametrize("strategy", list(STRATEGIES))
+@pytest.mark.parametrize("variant", list(ROBUST_VARIANTS))
+def test_robust_modifications_give_the_same_outputs(recorded_inputs, fmu_paths, native_fmu, strategy, variant):
+    """Dead zone, leakage and gain margin in C and Python, on the recorded closed-loop inputs
+    and on random inputs: bit-identical for passive and adaptive (the C code repeats the Python
+    arithmetic), within 1e-9 for clipped-optimal (its Kalman design is a second implementation);
+    and each variant did change the outputs (the term acted)."""
+    params = {"strategy": STRATEGIES[strategy], **ROBUST_VARIANTS[variant]}
+    plain = {k: v for k, v in params.items() if k not in ROBUST_NAMES}
+    for inputs in (recorded_inputs[strategy], random_inputs(1500, seed=11)):
+        outs, py = replay(fmu_paths["MRController"], inputs, params)
+        _, c = replay(native_fmu, inputs, params)
+        assert rel_error(c, py) <= REL_TOL
+        if strategy != "clipped-optimal":
+            assert np.array_equal(c, py)
+        _, off = replay(fmu_paths["MRController"], inputs, plain)
+        est = [outs.index(f"damper_estimate.{n}") for n in ("sigma_a", "sigma_0", "a0", "sigma_2", "sigma_b")]
+        assert not np.array_equal(py[:, est], off[:, est])
+        if variant == "dead zone":  # errors on both sides of the bound: the dead zone switched
+            eps = np.abs(py[:, outs.index("identification_error")])
+            assert 0.01 < np.mean(eps <= 25.0) < 0.99
+
+
+def test_leakage_step_limit_agrees(fmu_paths, native_fmu):
+    """h sigma < 1: at sigma = 600 1/s a 1 ms step passes, 1.8 ms (1.08; the gradient limit, 2 ms,
+    still holds) is rejected by both builds with the same message, word for word."""
+    inputs = random_inputs(50, seed=5)
+    messages = []
+    for path in (fmu_paths["MRController"], native_fmu):
+        with FmuInstance(path, "dut") as fmu:
+            fmu.setup(parameters={"identification.leakage": 600.0})
+            for k in range(50):
+                fmu.set({n: float(v[k]) for n, v in inputs.items()})
+                fmu.do_step(k * H, H)
+            with pytest.raises(FmuCallError) as err:
+                fmu.do_step(50 * H, 1.8e-3)
+            assert err.value.status == 2
+            messages.append(err.value.messages[-1].split("step rejected: ")[-1])
+    assert "too large for the leakage" in messages[0] and "identification.leakage" in messages[0]
+    assert messages[1] == messages[0]
+
+
+def test_robust_modifications_in_the_compiled_closed_loop():
+    """The compiled closed loop (cosim/csrc/mrc_loop.c with the C law, its configuration filled
+    from the FMU parameters through cosim/native.py's _C_SCALARS) against the direct backend
+    (the Python law), El Centro with all three terms on: bit-identical on every signal."""
+    from cosim import compiled, experiments
+
+    if not compiled.available():
+        pytest.skip("the compiled backend is not available here")
+    s = sc.Scenario().replace(simulation={"duration_s": 6.0}, controller={"parameters": {
+        "identification.dead_zone": 20.0, "identification.leakage": 0.5, "identification.gain_margin": 0.25}})
+    direct, _ = experiments.run_scenario(s.replace(simulation={"backend": "direct"}), {})
+    comp, _ = experiments.run_scenario(s.replace(simulation={"backend": "compiled"}), {})
+    assert comp.names == direct.names and len(direct.time) > 5000
+    assert all(np.array_equal(comp[n], direct[n]) for n in direct.names)
+    base, _ = experiments.run_scenario(sc.Scenario().replace(simulation={"duration_s": 6.0, "backend": "compiled"}), {})
+    assert not np.array_equal(base["controller.damper_estimate.a0"], comp["controller.damper_estimate.a0"])
+
+
 # ---------------------------------------------------------------------------------------------
 # the closed loop through our master
 # ---------------------------------------------------------------------------------------------

@@ -49,7 +49,22 @@ SCALARS = (
     ("range.velocity", "max_abs_velocity_m_per_s", "m/s", "Sensor range: measured velocities are saturated to +-this"),
     ("range.acceleration", "max_abs_accel_m_per_s2", "m/s2", "Sensor range: measured accelerations are saturated to +-this"),
     ("range.force", "max_abs_force_N", "N", "Sensor range: the measured force is saturated to +-this"),
+    # robust modifications of the gradient law (fmus/controller/README.md section 4.6); each off at its default.
+    # Their variables come last in the table (APPENDED_SCALARS), so that no earlier value reference moved.
+    ("identification.dead_zone", "dead_zone_N", "N",
+     "Dead zone d0 on the prediction error driving eq 5: eps - d0 above d0, eps + d0 below -d0, else 0 "
+     "(>= 0; 0 = off)"),
+    ("identification.leakage", "leakage_per_s", "1/s",
+     "Leakage sigma of eq 5 toward the initial estimates: -h sigma (theta - theta_0) per step "
+     "(>= 0; 0 = off; h sigma < 1)"),
+    ("identification.gain_margin", "gain_margin", "1",
+     "Caps the per-step normalised gain h psi.Gamma psi / N^2 of eq 5 at 2 gain_margin, a fraction of its "
+     "stability limit 2 (0 < gain_margin <= 1; 1 = off)"),
 )
+
+#: SCALARS added after the first release: their variables follow the outputs in the variable table, so that
+#: the value references of every earlier variable are unchanged (value reference = position in the table).
+APPENDED_SCALARS = ("identification.dead_zone", "identification.leakage", "identification.gain_margin")
 
 # Declared range of each parameter (VarSpec keywords): ControllerConfig.__post_init__'s rules.
 # A rule between several parameters is stated in ``rule`` and checked by ControllerConfig.
@@ -77,6 +92,9 @@ SCALAR_RANGES = {
     "range.velocity": SENSOR_RANGE,
     "range.acceleration": SENSOR_RANGE,
     "range.force": SENSOR_RANGE,
+    "identification.dead_zone": NON_NEGATIVE,
+    "identification.leakage": {**NON_NEGATIVE, "rule": "communication step * identification.leakage < 1"},
+    "identification.gain_margin": {"min": 0.0, "min_exclusive": True, "max": 1.0},
 }
 
 
@@ -175,7 +193,7 @@ def _variable_table(n_stories: int) -> tuple:
                 "see fmus/controller/README.md), 0 = the paper's literal regressor -|x'| z_hat [-]",
                 int(cfg.a0_sensitivity), type="Integer", min=0, max=1)]
     table += [V(name, "parameter", unit, text, getattr(cfg, field), **SCALAR_RANGES[name])
-              for name, field, unit, text in SCALARS]
+              for name, field, unit, text in SCALARS if name not in APPENDED_SCALARS]
     for names, field, units, text in VECTORS:
         values = getattr(cfg, field)
         for i, (name, unit) in enumerate(zip(names, units)):
@@ -203,6 +221,9 @@ def _variable_table(n_stories: int) -> tuple:
         V("sensor_saturation_count", "output", "1",
           "Number of measurements saturated to the sensor ranges so far [-]", type="Integer"),
     ]
+    # parameters added later: after everything else, so that no earlier value reference moved
+    table += [V(name, "parameter", unit, text, getattr(cfg, field), **SCALAR_RANGES[name])
+              for name, field, unit, text in SCALARS if name in APPENDED_SCALARS]
     return tuple(table)
 
 

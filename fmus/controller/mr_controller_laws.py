@@ -317,6 +317,26 @@ class ControllerConfig:
         (sign(0) = +1). 1 N/V: a voltage authority below 2.25 N (0.15 % of the ~1.5 kN
         capacity) is treated as none.
 
+    Robust modifications of the gradient law (Ioannou & Sun 1996, ch. 8; README section 4.6)
+    ------------------------------------------------------------------------------------------
+    All three are off at their defaults, which reproduce the plain law bit for bit.
+    dead_zone_N : float, default 0.0 N (off)
+        Bound d0 of the continuous dead zone on the prediction error: the gradient law uses
+        ``eps_d = eps - d0`` (eps > d0), ``eps + d0`` (eps < -d0), else 0; the observer (eq 4)
+        and eq 6 are unchanged. Must be finite and >= 0. Set d0 to a bound of the force the
+        LuGre model cannot represent (model mismatch, sensor noise).
+    leakage_per_s : float, default 0.0 1/s (off)
+        sigma of the leakage (sigma-modification) toward the initial estimates:
+        ``theta_k+1 = theta_k - (gradient step) - h sigma (theta_k - theta_M0)`` per entry,
+        before the projection. Must be finite and >= 0; ``h sigma < 1`` is a step-size limit
+        (:func:`step_size_limits` key ``"leakage"``).
+    gain_margin : float, default 1.0 [-] (off)
+        Cap of the per-step normalised gain ``g = h psi^T Gamma psi / N^2`` (the contraction
+        of the error along psi is ``1 - g``; stable for ``g < 2``): when ``g > 2 gain_margin``
+        the step is scaled by ``2 gain_margin / g``. ``0 < gain_margin <= 1``; 1 leaves the
+        law as it is (``g < 2`` already holds by the step-size limit), 0.5 forbids the
+        overshoot along psi (``g <= 1``).
+
     Clipped-optimal (Dyke et al. 1996)
     ----------------------------------
     nominal_masses_kg, nominal_stiffnesses_N_per_m, nominal_damping_N_s_per_m : tuples
@@ -376,6 +396,10 @@ class ControllerConfig:
     mu: float = 1.0
     observer_gain_L: float = 0.0
     delta: float = 1.0
+    # robust modifications of the gradient law (off at these values)
+    dead_zone_N: float = 0.0
+    leakage_per_s: float = 0.0
+    gain_margin: float = 1.0
     # clipped-optimal
     nominal_masses_kg: tuple = _NOMINAL_STRUCTURE.masses_kg
     nominal_stiffnesses_N_per_m: tuple = _NOMINAL_STRUCTURE.stiffnesses_N_per_m
@@ -429,6 +453,13 @@ class ControllerConfig:
             raise _fail(c + "observer_gain_L", L, "m/(N s)",
                         f"must satisfy 0 <= L <= 1/sigma_1 = {1.0 / s1!r} (paper eq 4: the "
                         "observer error rate a0|x'|(1 - L s1) + L(sa + s0 v) must stay >= 0)")
+        pos("dead_zone_N", "N", strict=False)
+        pos("leakage_per_s", "1/s", strict=False)
+        gm = _real(c + "gain_margin", self.gain_margin, "")
+        if not 0.0 < gm <= 1.0:
+            raise _fail(c + "gain_margin", gm, "", "must satisfy 0 < gain_margin <= 1 (a "
+                        "fraction of the largest stable per-step gain of eq 5)")
+        object.__setattr__(self, "gain_margin", gm)
         for name, unit in (("max_abs_displacement_m", "m"), ("max_abs_velocity_m_per_s", "m/s"),
                            ("max_abs_accel_m_per_s2", "m/s^2"), ("max_abs_force_N", "N")):
             v = pos(name, unit)
@@ -571,6 +602,10 @@ def step_size_limits(config: ControllerConfig) -> dict:
     ``|psi_N| < 1``, ``h lambda_max(Gamma) < 2`` suffices. With eq 6 active
     ``lambda_max <= trace <= Gamma_trace_max``.
 
+    ``"leakage"``: ``1 / leakage_per_s`` (inf when the leakage is off): with the regressor
+    zero the leakage alone gives ``theta_k+1 - theta0 = (1 - h sigma)(theta_k - theta0)``,
+    which decays monotonically toward theta0 iff ``h sigma < 1`` (README "Leakage").
+
     ``"reference"``: ``2 m1_min / kappa``: the sampled reference error obeys
     ``m1 xi_k+1 = (m1 - h kappa) xi_k + ...`` to first order.
     """
@@ -596,6 +631,8 @@ def step_size_limits(config: ControllerConfig) -> dict:
                 else:
                     hi_y = mid
             out["gradient"] = max(out["gradient"], lo_y / l1)
+    sigma = config.leakage_per_s
+    out["leakage"] = math.inf if sigma == 0.0 else 1.0 / sigma
     out["reference"] = 2.0 * config.structure_lower_bounds[4] / config.kappa_N_s_per_m
     return out
 
@@ -623,6 +660,11 @@ def validate_step_size(config: ControllerConfig, dt_s: float) -> None:
         raise _fail("dt_s", h, "s", f"too large for the normalised gradient law: {what} must be "
                     f"< 2 (discrete stability of eq 5; limit dt_s < {lim['gradient']!r} s). "
                     "Reduce Gamma_diag or the step")
+    if not h < lim["leakage"]:
+        raise _fail("dt_s", h, "s", "too large for the leakage: dt_s * leakage_per_s = "
+                    f"{h * config.leakage_per_s!r} must be < 1 (the leakage factor 1 - h sigma "
+                    f"must stay in (0, 1]; limit dt_s < {lim['leakage']!r} s). Reduce "
+                    "identification.leakage or the step")
     if not h < lim["reference"]:
         raise _fail("dt_s", h, "s", "too large for the reference controller: dt_s * kappa must "
                     f"be < 2 m1_min (limit dt_s < {lim['reference']!r} s). Reduce kappa or the "
@@ -889,6 +931,12 @@ class MRControllerLaw:
         self._l1 = cfg.lambda1
         self._l2 = cfg.lambda2
         self._trace_max = cfg.gamma_trace_max()
+        # robust modifications (README section 4.6); each off at its default
+        self._d0 = cfg.dead_zone_N
+        self._sigma = cfg.leakage_per_s
+        self._th0 = cfg.theta_M0()
+        self._gm = cfg.gain_margin
+        self._g_cap = 2.0 * cfg.gain_margin
         # reference controller constants
         self._a_ref = 2.0 * cfg.zeta * cfg.omega_rad_per_s
         self._w2 = cfg.omega_rad_per_s * cfg.omega_rad_per_s
@@ -1175,7 +1223,9 @@ class MRControllerLaw:
         return L
 
     def _id_advance(self, xd: float, eps: float, h: float) -> None:
-        """Observer (eq 4) and gradient law (eq 5, optional eq 6) from ``t_k`` to ``t_k+1``."""
+        """Observer (eq 4) and gradient law (eq 5, optional eq 6) from ``t_k`` to ``t_k+1``,
+        with the robust modifications that are switched on (dead zone, gain margin, leakage;
+        README section 4.6)."""
         z = self._z
         v0 = self._v_prev
         th = self._th
@@ -1212,7 +1262,14 @@ class MRControllerLaw:
         a4 = S4 * p4
         a5 = S5 * p5
         N2 = self._mu + (a1 * a1 + a2 * a2 + a3 * a3 + a4 * a4 + a5 * a5)
-        k = h * eps / N2
+        # dead zone (README "Dead zone"): the update is driven by eps_d; the observer above used
+        # the raw eps
+        d0 = self._d0
+        if d0 > 0.0:
+            e = eps - d0 if eps > d0 else (eps + d0 if eps < -d0 else 0.0)
+        else:
+            e = eps
+        k = h * e / N2
         lo, hi = self._lo, self._hi
         if not self._eq6:
             g = self._gdiag
@@ -1227,11 +1284,26 @@ class MRControllerLaw:
                   for i in range(5)]
             # a posteriori gain Gamma_k+1 psi (README "Eq 6"): per-step gain < 1/lambda2
             g1, g2, g3, g4, g5 = self._update_gamma(gp, (a1, a2, a3, a4, a5), N2, h)
+        if self._gm < 1.0:
+            # gain margin (README "Gain margin"): the per-step normalised gain
+            # g = h psi^T Gamma psi / N^2 (a posteriori Gamma with eq 6) capped at 2 gain_margin
+            gk = h * (a1 * g1 + a2 * g2 + a3 * g3 + a4 * g4 + a5 * g5) / N2
+            cap = self._g_cap
+            if gk > cap:
+                k *= cap / gk
         d1 = S1 * g1
         d2 = S2 * g2
         d3 = S3 * g3
         d4 = S4 * g4
         d5 = S5 * g5
+        if self._sigma > 0.0:
+            # leakage toward theta_M0 (README "Leakage"), before the projection
+            hs = h * self._sigma
+            th0 = self._th0
+            for i, d in enumerate((d1, d2, d3, d4, d5)):
+                t = th[i] - k * d - hs * (th[i] - th0[i])
+                th[i] = lo[i] if t < lo[i] else (hi[i] if t > hi[i] else t)
+            return
         for i, d in enumerate((d1, d2, d3, d4, d5)):
             t = th[i] - k * d
             th[i] = lo[i] if t < lo[i] else (hi[i] if t > hi[i] else t)

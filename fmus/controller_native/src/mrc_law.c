@@ -142,8 +142,8 @@ static double max_gamma(const mrc_config *c) {
     return g;
 }
 
-/* step_size_limits: gradient and reference limits [s] */
-static void step_limits(const mrc_law *law, double *grad, double *ref) {
+/* step_size_limits: gradient, leakage and reference limits [s] */
+static void step_limits(const mrc_law *law, double *grad, double *leak, double *ref) {
     const mrc_config *c = &law->cfg;
     double lam = law->eq6 ? law->trace_max : max_gamma(c);
     int i;
@@ -164,15 +164,16 @@ static void step_limits(const mrc_law *law, double *grad, double *ref) {
             if (g > *grad) *grad = g;
         }
     }
+    *leak = c->leakage_per_s == 0.0 ? INFINITY : 1.0 / c->leakage_per_s;
     *ref = 2.0 * c->structure_lower[4] / c->kappa_N_s_per_m;
 }
 
 int mrc_law_check_step(const mrc_law *law, double h, char *msg, size_t len) {
-    double grad, ref;
+    double grad, leak, ref;
     char a[40], b[40];
     if (!(isfinite(h) && h > 0.0))
         return fail(msg, len, "dt_s", h, "s", "must be finite and > 0");
-    step_limits(law, &grad, &ref);
+    step_limits(law, &grad, &leak, &ref);
     if (!(h < grad)) {
         double prod;
         const char *what;
@@ -192,6 +193,15 @@ int mrc_law_check_step(const mrc_law *law, double h, char *msg, size_t len) {
                      "the step", what, a, b);
             return fail(msg, len, "dt_s", h, "s", rule);
         }
+    }
+    if (!(h < leak)) {
+        char rule[400];
+        mrc_repr(h * law->cfg.leakage_per_s, a, sizeof a);
+        mrc_repr(leak, b, sizeof b);
+        snprintf(rule, sizeof rule, "too large for the leakage: dt_s * leakage_per_s = %s must be "
+                 "< 1 (the leakage factor 1 - h sigma must stay in (0, 1]; limit dt_s < %s s). "
+                 "Reduce identification.leakage or the step", a, b);
+        return fail(msg, len, "dt_s", h, "s", rule);
     }
     if (!(h < ref)) {
         char rule[300];
@@ -286,6 +296,11 @@ int mrc_law_init(mrc_law *law, const mrc_config *cfg, char *msg, size_t len) {
     law->l2 = cfg->lambda2;
     law->trace_max = 0.0;
     for (i = 0; i < 5; i++) law->trace_max += cfg->Gamma_diag[i];
+    law->d0 = cfg->dead_zone_N;
+    law->sigma = cfg->leakage_per_s;
+    theta_from_physical(cfg->damper_initial, s1, law->th0);
+    law->gm = cfg->gain_margin;
+    law->g_cap = 2.0 * cfg->gain_margin;
     law->a_ref = 2.0 * cfg->zeta * cfg->omega_rad_per_s;
     law->w2 = cfg->omega_rad_per_s * cfg->omega_rad_per_s; /* Python: omega * omega */
     law->kappa = cfg->kappa_N_s_per_m;
@@ -436,7 +451,7 @@ static void id_advance(mrc_law *law, double xd, double eps, double h) {
     mrc_state *s = &law->st;
     double z = s->z, v0 = s->v_prev, *th = s->th;
     double t1 = th[0], t2 = th[1], t3 = th[2], a0 = t3 * law->inv_s1, axd = fabs(xd);
-    double p1, p2, p3, p4, p5, L_eps, zn, a[5], N2, k, g[5], d;
+    double p1, p2, p3, p4, p5, L_eps, zn, a[5], N2, e, k, g[5], d;
     int i;
     p1 = z;
     p2 = z * v0;
@@ -458,7 +473,14 @@ static void id_advance(mrc_law *law, double xd, double eps, double h) {
     a[3] = law->S[3] * p4;
     a[4] = law->S[4] * p5;
     N2 = law->mu + (a[0] * a[0] + a[1] * a[1] + a[2] * a[2] + a[3] * a[3] + a[4] * a[4]);
-    k = h * eps / N2;
+    /* dead zone: the update is driven by eps_d (the observer above used the raw eps) */
+    if (law->d0 > 0.0) {
+        double d0 = law->d0;
+        e = eps > d0 ? eps - d0 : (eps < -d0 ? eps + d0 : 0.0);
+    } else {
+        e = eps;
+    }
+    k = h * e / N2;
     if (!law->eq6) {
         for (i = 0; i < 5; i++) g[i] = s->gdiag[i] * a[i];
     } else {
@@ -467,6 +489,21 @@ static void id_advance(mrc_law *law, double xd, double eps, double h) {
             gp[i] = s->gam[i][0] * a[0] + s->gam[i][1] * a[1] + s->gam[i][2] * a[2]
                     + s->gam[i][3] * a[3] + s->gam[i][4] * a[4];
         update_gamma(law, gp, a, N2, h, g);
+    }
+    if (law->gm < 1.0) {
+        /* gain margin: the per-step normalised gain h psi^T Gamma psi / N^2 capped at 2 gm */
+        double gk = h * (a[0] * g[0] + a[1] * g[1] + a[2] * g[2] + a[3] * g[3] + a[4] * g[4]) / N2;
+        double cap = law->g_cap;
+        if (gk > cap) k *= cap / gk;
+    }
+    if (law->sigma > 0.0) {
+        /* leakage toward th0, before the projection */
+        double hs = h * law->sigma;
+        for (i = 0; i < 5; i++) {
+            d = law->S[i] * g[i];
+            th[i] = clampd(th[i] - k * d - hs * (th[i] - law->th0[i]), law->lo[i], law->hi[i]);
+        }
+        return;
     }
     for (i = 0; i < 5; i++) {
         d = law->S[i] * g[i];

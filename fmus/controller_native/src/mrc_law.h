@@ -35,6 +35,9 @@ typedef struct {
     double observer_gain_L;
     double sigma_1_N_s_per_m;
     double delta;
+    double dead_zone_N;               /* robust modifications of eq 5, off at 0, 0, 1 */
+    double leakage_per_s;
+    double gain_margin;
     double lqg_accel_weight;
     double lqg_force_weight;
     double lqg_ground_accel_intensity;
@@ -89,6 +92,8 @@ typedef struct {
     double vmax, v_passive, s1, inv_s1, L, mu, delta, S[5], wmax, lo[5], hi[5], zmax;
     int eq6, sens, strategy;
     double l1, l2, trace_max, a_ref, w2, kappa, P[5], slo[5], shi[5];
+    /* robust modifications: dead zone d0, leakage sigma toward th0, gain margin gm (cap 2 gm) */
+    double d0, sigma, th0[5], gm, g_cap;
     double xr, vr, ar, fr;
     /* clipped-optimal: fused Kalman/LQR matrix for the step G_dt (rows 1 + 2n, cols 3n + 2) */
     double *G;                        /* NULL unless clipped-optimal */
