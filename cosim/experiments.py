@@ -308,6 +308,15 @@ def parameter_figure(result, path: Path, title: str) -> Path:
 
 
 # -- hysteresis (paper Fig 3) ----------------------------------------------------------------------
+def identification_parameters() -> dict:
+    """MRController.fmu parameters of an identification experiment: the plain normalised
+    gradient law (``mr_controller_laws.IDENTIFICATION_EXPERIMENT``) instead of the tuned control
+    design's slow, settled identification."""
+    from fmus.controller import mr_controller_fmu, mr_controller_laws
+
+    return mr_controller_fmu.fmu_parameters(mr_controller_laws.IDENTIFICATION_EXPERIMENT)
+
+
 HYSTERESIS_VOLTAGES_V = (0.0, 1.125, 2.25)
 
 
@@ -316,8 +325,9 @@ def hysteresis(out_dir: Path, fmu_paths: dict, amplitude_m: float = 0.015, frequ
                preset: str = "spencer1997", progress: Optional[ProgressFactory] = None) -> dict:
     """The paper's Fig 3: the plant damper (MRDamper.fmu, preset ``preset``) driven by sinusoids
     at constant voltages, with the controller FMU's identification running on the applied
-    voltage (passive strategy at that voltage); its ``estimated_force`` is the force predicted
-    by the adaptively identified LuGre model. Plots the last period of each.
+    voltage (passive strategy at that voltage, :func:`identification_parameters`); its
+    ``estimated_force`` is the force predicted by the adaptively identified LuGre model. Plots
+    the last period of each.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -332,7 +342,7 @@ def hysteresis(out_dir: Path, fmu_paths: dict, amplitude_m: float = 0.015, frequ
         with FmuInstance(fmu_paths["MRDamper"], "damper") as damper, \
                 FmuInstance(fmu_paths["MRController"], "controller") as ctl:
             damper.setup(parameters=damper_params)
-            ctl.setup(parameters={"strategy": 1, "passive_voltage": volt})
+            ctl.setup(parameters={"strategy": 1, "passive_voltage": volt, **identification_parameters()})
             for k in range(n):
                 t = k * step_s
                 x, xd = amplitude_m * math.sin(w * t), amplitude_m * w * math.cos(w * t)

@@ -47,6 +47,7 @@ and the key, before anything is written)::
     population = 40             # the optimizer's population, the same for every strategy
     candidates = 5              # checkpoints of the optimization scored on the validation motions
     scenario = "default"        # base scenario (shipped name or path); backend "compiled" is used
+    controller_defaults = "shipped"   # or "hand-tuned": the reference design (see CONTROLLER_DEFAULTS)
     objective = "peak+rms"      # or "peak", "rms"
     max_peak_force_N = 0.0      # > 0: the constraint above
     settle_motion = ""          # a [[train]] label: there the estimates of every adaptive design
@@ -100,6 +101,11 @@ __all__ = ["StudyError", "Dimension", "StudySpec", "load_study", "study_from_dic
 
 EVALUATIONS_FILE = "evaluations.jsonl"
 OBJECTIVES = ("peak+rms", "peak", "rms")
+#: ``controller_defaults``: the reference design of every strategy (its "default" rows, and the
+#: value a ``group[*]`` factor multiplies): the FMU's shipped defaults, or the hand-tuned ones
+#: from before the design study (``mr_controller_laws.HAND_TUNED_DEFAULTS``), which keep the
+#: shipped study reproducible after its results became the shipped defaults
+CONTROLLER_DEFAULTS = ("shipped", "hand-tuned")
 PENALTY = 10.0
 _SCALES = ("log", "linear")
 _PHASES = ("train", "validation", "test", "ensemble")
@@ -290,7 +296,8 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
     w = origin
     _keys(w, data, {"name", "seed", "budget", "population", "candidates", "scenario", "objective",
                     "max_peak_force_N", "strategies", "designs", "train", "validation", "test", "space",
-                    "ensemble", "ensemble_samples", "settle_motion", "max_variation_per_s", "max_time_at_bound"})
+                    "ensemble", "ensemble_samples", "settle_motion", "max_variation_per_s", "max_time_at_bound",
+                    "controller_defaults"})
     name = data.get("name", name)
     if not isinstance(name, str) or not name:
         raise _fail(w, "name", name, "expected a non-empty string")
@@ -323,6 +330,14 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
     except sc.ScenarioError as exc:
         raise StudyError(f"{w}: scenario = {base_ref!r}: {exc}") from None
     base = base.replace(simulation={"backend": "compiled"})
+    reference = data.get("controller_defaults", "shipped")
+    if reference not in CONTROLLER_DEFAULTS:
+        raise _fail(w, "controller_defaults", reference, f"expected one of {list(CONTROLLER_DEFAULTS)}")
+    if reference == "hand-tuned":
+        from fmus.controller import mr_controller_fmu, mr_controller_laws
+
+        pinned = mr_controller_fmu.fmu_parameters(mr_controller_laws.HAND_TUNED_DEFAULTS)
+        base = base.replace(controller={"parameters": {**pinned, **base.controller.parameters}})
     known = _controller_parameters(base.structure.stories)
     designs_raw = data.get("designs", {})
     _keys(f"{w} [designs]", designs_raw, set(designs_raw) if isinstance(designs_raw, dict) else set())
@@ -651,8 +666,16 @@ def candidates(spec: StudySpec, label: str, rows: dict) -> list:
     return out
 
 
+def objective_of(spec: StudySpec, motions: dict) -> float:
+    """The objective without the constraints' penalty (mean over the motions)."""
+    parts = [_case_score(spec, m) for m in motions.values()]
+    return sum(parts) / len(parts) if parts else math.inf
+
+
 def _phase_row(row: dict, spec: StudySpec) -> dict:
-    out = {"score": row["score"], "motions": row["motions"], "error": row["error"], "parameters": row["parameters"]}
+    out = {"score": row["score"], "objective": objective_of(spec, row["motions"]) if not row["error"] else math.inf,
+           "motions": row["motions"], "error": row["error"], "parameters": row["parameters"]}
+    out["constraints_met"] = out["score"] == out["objective"]
     if row["motions"]:
         per = [_case_score(spec, m) for m in row["motions"].values()]
         out["percentiles_5_50_95"] = [float(v) for v in np.percentile(per, [5.0, 50.0, 95.0])]
@@ -678,10 +701,10 @@ def write_outputs(spec: StudySpec, summary: dict, rows: dict, out_dir: Path) -> 
     for strategy, e in summary["strategies"].items():
         t = e["tuned"]
         note = " (the defaults won on the validation motions)" if e["chosen"]["is_default"] else ""
-        lines += ["", f"# {strategy}{note}: train {t['train']['score']:.4f}, validation {t['validation']['score']:.4f}, "
-                      f"test {t['test']['score']:.4f} (defaults: {e['default']['train']['score']:.4f}, "
-                      f"{e['default']['validation']['score']:.4f}, {e['default']['test']['score']:.4f})",
-                  f'["{strategy}"]']
+        d = e["default"]
+        scores = ", ".join(f"{ph} {t[ph]['objective']:.4f}" for ph in ("train", "validation", "test"))
+        defaults = ", ".join(f"{d[ph]['objective']:.4f}" for ph in ("train", "validation", "test"))
+        lines += ["", f"# {strategy}{note}: {scores} (defaults: {defaults})", f'["{strategy}"]']
         lines += [f'"{k}" = {_toml_value(v)}' for k, v in sorted(e["chosen"]["parameters"].items())]
     p = out_dir / "best_parameters.toml"
     p.write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -707,11 +730,16 @@ def summary_markdown(spec: StudySpec, summary: dict) -> str:
     out += ["| design | parameters | " + " | ".join(head) + " |", "|---|---|" + "---|" * len(head)]
     for strategy, e in summary["strategies"].items():
         for label in ("default", "tuned"):
-            cells = [f"{e[label][ph]['score']:.4f}" for ph in ("train", "validation", "test")]
+            cells = [f"{e[label][ph]['objective']:.4f}" + ("" if e[label][ph]["constraints_met"] else " *")
+                     for ph in ("train", "validation", "test")]
             if "ensemble" in phases:
                 p5, p50, p95 = e[label]["ensemble"]["percentiles_5_50_95"]
                 cells.append(f"{p50:.4f} [{p5:.4f}, {p95:.4f}]")
             out.append(f"| {strategy} | {label} | " + " | ".join(cells) + " |")
+    if any(not e[d][ph]["constraints_met"] for e in summary["strategies"].values() for d in ("default", "tuned")
+           for ph in ("train", "validation", "test")):
+        out += ["", "\\* breaks a constraint of the study (the objective is shown without the penalty the optimizer "
+                "saw)."]
     out += ["", "Per motion: mean over floors of peak / uncontrolled peak and of RMS / uncontrolled RMS.", "",
             "| phase | motion | " + " | ".join(f"{s} {d}" for s in summary["strategies"] for d in ("default", "tuned"))
             + " |", "|---|---|" + "---|" * (2 * len(summary["strategies"]))]
@@ -747,20 +775,29 @@ def summary_markdown(spec: StudySpec, summary: dict) -> str:
 
 
 def convergence_figure(spec: StudySpec, rows: dict, path: Path) -> Path:
-    """Best training score so far against evaluations, one line per strategy."""
+    """Best training objective so far (of the designs meeting every constraint) against
+    evaluations, one line per design; the axis shows the range after the first 5 %."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(7.0, 4.2), dpi=120)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
+    tops, lows = [], []
     for strategy in spec.strategies:
-        scores = [r["score"] for r in rows.values() if r["strategy"] == strategy and r["phase"] == "train"
-                  and r["x"] is not None]
-        if scores:
-            best = np.minimum.accumulate(np.minimum(np.asarray(scores), PENALTY))
-            ax.plot(np.arange(1, len(best) + 1), best, label=strategy)
-    ax.set_xlabel("evaluations")
+        scores = np.array([r["score"] for r in rows.values() if r["strategy"] == strategy and r["phase"] == "train"
+                           and r["x"] is not None])
+        feasible = np.flatnonzero(scores < PENALTY)  # designs that meet every constraint
+        if feasible.size:
+            best = np.minimum.accumulate(np.where(scores < PENALTY, scores, np.inf)[feasible[0]:])
+            x = np.arange(feasible[0] + 1, scores.size + 1)
+            ax.plot(x, best, label=f"{strategy} ({scores.size} distinct designs)")
+            tops.append(best[min(best.size - 1, max(1, best.size // 20))])
+            lows.append(best[-1])
+    if lows:
+        span = max(tops) - min(lows)
+        ax.set_ylim(min(lows) - 0.1 * span, max(tops) + 0.1 * span)
+    ax.set_xlabel("evaluations (distinct designs; a design proposed again is not run again)")
     ax.set_ylabel(f"best training objective ({spec.objective})")
     ax.set_title(f"Design study {spec.name!r}: differential evolution, equal budgets")
     ax.grid(True, alpha=0.3)

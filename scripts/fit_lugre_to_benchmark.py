@@ -9,8 +9,9 @@ estimates frozen at this fit: what online adaptation adds over careful offline i
 The data: the default benchmark (Dyke 1996 frame, Spencer 1997 plant, 1 ms) on the design
 study's *training* motions only (El Centro compressed five times, the band-limited motion of
 seed 1; ``cosim/data/studies/default.toml``), each run with the passive strategy at 0, 0.75,
-1.5 and 2.25 V and with clipped-optimal control (the voltage switching between its bounds), on
-the compiled backend; recorded at every step: floor-1 velocity (the piston velocity), the
+1.5 and 2.25 V and with clipped-optimal control (the voltage switching between its bounds; the
+LQG weights of Dyke et al., ``HAND_TUNED_DEFAULTS``: the controller settings before the design
+study, which the fit must not depend on), on the compiled backend; recorded at every step: floor-1 velocity (the piston velocity), the
 voltage applied over the step and the plant force. The ``lugre_fit_spencer`` preset, by
 contrast, was fitted to sinusoids of 0.5-15 mm, while the benchmark's stroke is about 1 mm.
 
@@ -54,12 +55,17 @@ RECORD = ("structure.velocity[1]", "damper.force", "controller.voltage")
 
 def benchmark_runs() -> list:
     """[(label, velocity, voltage, force)] of every training motion x policy."""
+    from fmus.controller import mr_controller_fmu, mr_controller_laws
+
     study = tune.load_study("default")
+    # the controller settings the preset was fitted with: the defaults before the design study
+    # (for clipped-optimal its LQG weights; the passive runs do not depend on them)
+    hand = mr_controller_fmu.fmu_parameters(mr_controller_laws.HAND_TUNED_DEFAULTS)
     runs = []
     for motion_label, motion in study.train:
         for label, strategy, volt in POLICIES:
             s = sc.Scenario().replace(simulation={"backend": "compiled", "outputs": RECORD},
-                                      controller={"strategy": strategy,
+                                      controller={"strategy": strategy, "parameters": hand,
                                                   "passive_voltage_V": volt if volt is not None else 1.0},
                                       ground_motion=motion)
             result, _ = ex.run_scenario(sc.validate(s), {})

@@ -27,7 +27,7 @@ VMAX = dm.V_MAX_SPENCER_V
 
 
 def _cfg(**kw) -> cl.ControllerConfig:
-    return dataclasses.replace(cl.ControllerConfig(), **kw)
+    return dataclasses.replace(cl.ControllerConfig(**cl.HAND_TUNED_DEFAULTS), **kw)
 
 
 def _physical(p: dm.LuGreParams) -> np.ndarray:
@@ -331,7 +331,7 @@ def test_reference_controller_with_ideal_actuator():
     # (tuned for the semi-active damper, README "Reference controller defaults"):
     # kappa = 3e4 N s/m (300 1/s; h kappa = 0.3 m1_min, 7x below the limit 2 m1_min),
     # P = 0.1 theta_S0^2.
-    th0 = np.array(cl.ControllerConfig().structure_initial_estimates)
+    th0 = np.array(cl.ControllerConfig(**cl.HAND_TUNED_DEFAULTS).structure_initial_estimates)
     cfg = _cfg(kappa_N_s_per_m=3e4, P_diag=tuple(0.1 * th0 ** 2))
     theta_true = np.array(cl.structure_theta(true))
     m1 = true.masses_kg[0]
@@ -555,7 +555,7 @@ def test_spencer_plant_prediction_error():
     lines = []
     for volt in (0.0, 1.125, 2.25):
         nrmse = {}
-        for name, gam in (("adaptive", cl.ControllerConfig().Gamma_diag), ("fixed", (0.0,) * 5)):
+        for name, gam in (("adaptive", cl.ControllerConfig(**cl.HAND_TUNED_DEFAULTS).Gamma_diag), ("fixed", (0.0,) * 5)):
             cfg = _cfg(strategy=cl.STRATEGY_PASSIVE, Gamma_diag=gam)
             plant = dm.SpencerBoucWenDamper(dm.PRESETS["spencer1997"], VMAX)
             _, _, fhat, f = _run_identification(cfg, plant, xd, np.full(len(t), volt))
@@ -602,7 +602,7 @@ def _care_by_hamiltonian(A, B, Q, R, N):
 
 
 def test_lqr_and_kalman_gains_against_hamiltonian_method():
-    cfg = cl.ControllerConfig(strategy=cl.STRATEGY_CLIPPED_OPTIMAL)
+    cfg = cl.ControllerConfig(**cl.HAND_TUNED_DEFAULTS, strategy=cl.STRATEGY_CLIPPED_OPTIMAL)
     d = cl.design_lqg(cfg.nominal_structure(), cfg.lqg_accel_weight_s4_per_m2,
                       cfg.lqg_force_weight_per_N2, cfg.lqg_ground_accel_intensity_m2_per_s3,
                       cfg.lqg_accel_noise_intensity_m2_per_s3, cfg.lqg_disp_noise_intensity_m2_s)
@@ -622,7 +622,7 @@ def test_discrete_kalman_gain_tends_to_continuous():
     # The sampled filter's measurement gain over h tends to the continuous gain L_kf as h -> 0
     # with a first-order error: halving h (10 -> 5 us) roughly halves the difference (ratio in
     # [1.6, 2.4] for first order), and at 5 us it is below 5 % of |L_kf|.
-    cfg = cl.ControllerConfig(strategy=cl.STRATEGY_CLIPPED_OPTIMAL)
+    cfg = cl.ControllerConfig(**cl.HAND_TUNED_DEFAULTS, strategy=cl.STRATEGY_CLIPPED_OPTIMAL)
     d = cl.design_lqg(cfg.nominal_structure(), cfg.lqg_accel_weight_s4_per_m2,
                       cfg.lqg_force_weight_per_N2, cfg.lqg_ground_accel_intensity_m2_per_s3,
                       cfg.lqg_accel_noise_intensity_m2_per_s3, cfg.lqg_disp_noise_intensity_m2_s)
@@ -639,7 +639,7 @@ def test_discrete_kalman_gain_tends_to_continuous():
 def test_discrete_kalman_matrices_against_expm():
     # Phi and Gu from the Van Loan exponential against scipy's expm of A and a quadrature of
     # e^(A t) Bu (Simpson, 200 panels: error ~1e-12 relative over 1 ms).
-    cfg = cl.ControllerConfig(strategy=cl.STRATEGY_CLIPPED_OPTIMAL)
+    cfg = cl.ControllerConfig(**cl.HAND_TUNED_DEFAULTS, strategy=cl.STRATEGY_CLIPPED_OPTIMAL)
     d = cl.design_lqg(cfg.nominal_structure(), 1e6, 1.0, 1.0, 0.04, 1e-8)
     r = cl.discretize_kalman(d, H)
     np.testing.assert_allclose(r["Phi"], linalg.expm(d.A * H), rtol=1e-12, atol=1e-14)
@@ -716,7 +716,7 @@ def test_non_finite_acceleration_and_wrong_length_rejected():
     ("Gamma_diag", (1.0, 2.0), "must have 5 entries"),
     ("Gamma_diag", (1.0, -2.0, 1.0, 1.0, 1.0), "Gamma_diag[1]"),
     ("damper_initial_estimates", (1.0,) * 5, "must lie within the bounds"),
-    ("structure_lower_bounds", cl.ControllerConfig().structure_lower_bounds[:4] + (0.0,), "m1"),
+    ("structure_lower_bounds", cl.ControllerConfig(**cl.HAND_TUNED_DEFAULTS).structure_lower_bounds[:4] + (0.0,), "m1"),
     ("a0_sensitivity", 1, "True or False"),
     ("nominal_masses_kg", (98.3, -1.0, 98.3), "mass[2]"),
 ])
@@ -902,7 +902,7 @@ def test_leakage_step_size_limit():
     # naming the parameter; 1e-3 s * 1000 1/s = 1.0 exactly in floating point.
     cfg = _cfg(leakage_per_s=1000.0)
     assert cl.step_size_limits(cfg)["leakage"] == 1e-3
-    assert cl.step_size_limits(cl.ControllerConfig())["leakage"] == math.inf
+    assert cl.step_size_limits(cl.ControllerConfig(**cl.HAND_TUNED_DEFAULTS))["leakage"] == math.inf
     cl.validate_step_size(cfg, 0.999e-3)
     for h in (1e-3, 1.5e-3):
         with pytest.raises(ValueError) as err:

@@ -37,6 +37,8 @@ from cosim import master, native, ssp
 from cosim import scenario as sc
 from cosim.fmi_host import FmuCallError, FmuInstance
 from cosim.ground_motions import elcentro
+from fmus.controller import mr_controller_fmu as ctl_fmu
+from fmus.controller import mr_controller_laws as ctl_law
 
 H = 1e-3
 CLOSED_LOOP = {"structure": "ShearFrame", "damper": "MRDamper", "controller": "MRController"}
@@ -170,7 +172,7 @@ def test_step_size_changes_and_limits_agree(fmu_paths, native_fmu):
     runs = []
     for path in (fmu_paths["MRController"], native_fmu):
         with FmuInstance(path, "dut") as fmu:
-            fmu.setup(parameters={"strategy": 3})
+            fmu.setup(parameters={"strategy": 3, **HAND_TUNED})
             t, rows = 0.0, []
             for k, h in enumerate(steps):
                 fmu.set({n: float(v[k]) for n, v in inputs.items()})
@@ -185,6 +187,10 @@ def test_step_size_changes_and_limits_agree(fmu_paths, native_fmu):
     # the same message, word for word (the C build formats numbers as Python's repr does)
     assert runs[1][1].split("step rejected: ")[-1] == runs[0][1].split("step rejected: ")[-1]
 
+
+#: the defaults before the design study, with FMU names: the robust terms off and h Gamma = 1
+#: (the tests below switch one term on at a time against this baseline)
+HAND_TUNED = ctl_fmu.fmu_parameters(ctl_law.HAND_TUNED_DEFAULTS)
 
 ROBUST_VARIANTS = {
     # each robust modification of the gradient law alone (fmus/controller/README.md section 4.6),
@@ -206,7 +212,7 @@ def test_robust_modifications_give_the_same_outputs(recorded_inputs, fmu_paths, 
     and on random inputs: bit-identical for passive and adaptive (the C code repeats the Python
     arithmetic), within 1e-9 for clipped-optimal (its Kalman design is a second implementation);
     and each variant did change the outputs (the term acted)."""
-    params = {"strategy": STRATEGIES[strategy], **ROBUST_VARIANTS[variant]}
+    params = {"strategy": STRATEGIES[strategy], **HAND_TUNED, **ROBUST_VARIANTS[variant]}
     plain = {k: v for k, v in params.items() if k not in ROBUST_NAMES}
     for inputs in (recorded_inputs[strategy], random_inputs(1500, seed=11)):
         outs, py = replay(fmu_paths["MRController"], inputs, params)
@@ -229,7 +235,7 @@ def test_leakage_step_limit_agrees(fmu_paths, native_fmu):
     messages = []
     for path in (fmu_paths["MRController"], native_fmu):
         with FmuInstance(path, "dut") as fmu:
-            fmu.setup(parameters={"identification.leakage": 600.0})
+            fmu.setup(parameters={**HAND_TUNED, "identification.leakage": 600.0})
             for k in range(50):
                 fmu.set({n: float(v[k]) for n, v in inputs.items()})
                 fmu.do_step(k * H, H)
@@ -249,13 +255,14 @@ def test_robust_modifications_in_the_compiled_closed_loop():
 
     if not compiled.available():
         pytest.skip("the compiled backend is not available here")
-    s = sc.Scenario().replace(simulation={"duration_s": 6.0}, controller={"parameters": {
+    s = sc.Scenario().replace(simulation={"duration_s": 6.0}, controller={"parameters": {**HAND_TUNED,
         "identification.dead_zone": 20.0, "identification.leakage": 0.5, "identification.gain_margin": 0.25}})
     direct, _ = experiments.run_scenario(s.replace(simulation={"backend": "direct"}), {})
     comp, _ = experiments.run_scenario(s.replace(simulation={"backend": "compiled"}), {})
     assert comp.names == direct.names and len(direct.time) > 5000
     assert all(np.array_equal(comp[n], direct[n]) for n in direct.names)
-    base, _ = experiments.run_scenario(sc.Scenario().replace(simulation={"duration_s": 6.0, "backend": "compiled"}), {})
+    base, _ = experiments.run_scenario(sc.Scenario().replace(simulation={"duration_s": 6.0, "backend": "compiled"},
+                                                             controller={"parameters": HAND_TUNED}), {})
     assert not np.array_equal(base["controller.damper_estimate.a0"], comp["controller.damper_estimate.a0"])
 
 

@@ -32,7 +32,7 @@ if CC is None:
     pytest.skip("no C compiler (CC, gcc, cc or clang) on PATH: the native LQG design "
                 "(fmus/controller_native/src/mrc_lqg.c) cannot be built", allow_module_level=True)
 
-CFG = law.ControllerConfig()  # the default weights and intensities (README "Clipped-optimal")
+CFG = law.ControllerConfig(**law.HAND_TUNED_DEFAULTS)  # the hand-set weights and intensities (Dyke et al.)
 DEFAULTS = {"q": CFG.lqg_accel_weight_s4_per_m2, "r": CFG.lqg_force_weight_per_N2,
             "W": CFG.lqg_ground_accel_intensity_m2_per_s3,
             "Va": CFG.lqg_accel_noise_intensity_m2_per_s3,

@@ -66,6 +66,13 @@ def all_fmus(fmu_paths, ground_fmus):
 
 
 def scenario_for(strategy):
+    """The default scenario with ``strategy``; ``"adaptive-hand-tuned"``: the adaptive strategy
+    with the defaults before the design study (plain gradient law at h Gamma = 1)."""
+    if strategy == "adaptive-hand-tuned":
+        from fmus.controller import mr_controller_fmu, mr_controller_laws
+
+        params = mr_controller_fmu.fmu_parameters(mr_controller_laws.HAND_TUNED_DEFAULTS)
+        return sc.validate(sc.Scenario().replace(controller={"strategy": "adaptive", "parameters": params}))
     return sc.validate(sc.Scenario().replace(controller={"strategy": strategy}))
 
 
@@ -73,7 +80,7 @@ def scenario_for(strategy):
 def ssp_files(all_fmus, tmp_path_factory):
     out = tmp_path_factory.mktemp("ssp")
     return {s: ssp.write_ssp(out / f"{s}.ssp", all_fmus, **ssp.scenario_ssp_inputs(scenario_for(s)))
-            for s in ("adaptive", "passive", "clipped-optimal")}
+            for s in ("adaptive", "adaptive-hand-tuned", "passive", "clipped-optimal")}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -486,13 +493,13 @@ def rel_diff(a, b):
 
 @libcosim
 def test_libcosim_follows_its_fixed_step_algorithm_exactly(libcosim_runs, ssp_files, tmp_path):
-    # The adaptive strategy amplifies any last-bit difference by ~1e8 within 2 s (see the next
-    # tests): the sharpest check that the package holds our system and that libcosim does what
+    # The adaptive strategy with the hand-tuned (fast) identification amplifies any last-bit
+    # difference by ~1e8 within 2 s (see the next tests): the sharpest check that the package holds our system and that libcosim does what
     # its source says (initialisation transfers, clock, Jacobi order).
-    kw = ssp.scenario_ssp_inputs(scenario_for("adaptive"))
-    ours = libcosim_algorithm(ssp_files["adaptive"], kw["connections"], kw["parameters"],
+    kw = ssp.scenario_ssp_inputs(scenario_for("adaptive-hand-tuned"))
+    ours = libcosim_algorithm(ssp_files["adaptive-hand-tuned"], kw["connections"], kw["parameters"],
                               RECORDED + ["ground.acceleration"], T_LIBCOSIM_S, tmp_path)
-    lc = libcosim_runs["adaptive"]
+    lc = libcosim_runs["adaptive-hand-tuned"]
     assert lc["time"].size == round(T_LIBCOSIM_S / 1e-3)
     for name in ours:
         # same FMUs, same calls in the same order on the same doubles: measured bit-identical;
@@ -515,23 +522,28 @@ def test_libcosim_matches_master_jacobi(libcosim_runs, fmu_paths, strategy):
 
 
 @libcosim
-def test_libcosim_adaptive_matches_master_until_roundoff_grows(libcosim_runs, fmu_paths):
+@pytest.mark.parametrize("variant", ["adaptive", "adaptive-hand-tuned"])
+def test_libcosim_adaptive_matches_master_until_roundoff_grows(libcosim_runs, fmu_paths, variant):
     """The adaptive closed loop (identification + reference adaptation, voltage switching
     between its bounds) amplifies last-bit differences about tenfold every 0.25 s. libcosim's
     clock differs from the master's in the last bits (t_k from integer nanoseconds, h_k =
     t_k+1 - t_k), so the two agree to 1e-9 (the requirement) over the first second, where the
     measured difference is <= 2e-10, and then drift apart at that rate. That the growth is the
     loop's own round-off sensitivity, not a modelling difference, is shown by the master alone:
-    a 1-ulp change of the ground motion grows the same way."""
-    lc = libcosim_runs["adaptive"]
-    ours = run_master("adaptive", fmu_paths)
+    a 1-ulp change of the ground motion grows the same way. Both bounds hold for the shipped
+    (tuned) adaptive design too; the growth is shown on the hand-tuned one (its fast
+    identification is what amplifies; the tuned design's settled estimates hardly do)."""
+    lc = libcosim_runs[variant]
+    ours = run_master(variant, fmu_paths)
     first_second = round(1.0 / 1e-3)
     for name in RECORDED:
         assert rel_diff(lc[name][:first_second], ours[name][:first_second]) <= 1e-9, name
         # whole 2 s: 1e-6 bounds the measured 1e-8 with the growth rate above to spare
         assert rel_diff(lc[name], ours[name]) <= 1e-6, name
+    if variant != "adaptive-hand-tuned":
+        return
     grid = elcentro_compressed().on_grid(1e-3, T_LIBCOSIM_S)
-    nudged = run_master("adaptive", fmu_paths, ground=grid * (1.0 + EPS))
+    nudged = run_master(variant, fmu_paths, ground=grid * (1.0 + EPS))
     early = max(rel_diff(nudged[n][:250], ours[n][:250]) for n in RECORDED)
     late = max(rel_diff(nudged[n], ours[n]) for n in RECORDED)
     assert early < 1e-12 and late > 100.0 * early  # a 1-ulp nudge: tiny at first, then amplified

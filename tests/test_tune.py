@@ -180,7 +180,9 @@ def test_cli_tune_writes_parameters_a_scenario_can_load(tmp_path, capsys):
     assert set(best) == {"passive", "adaptive"}
     for strategy, params in best.items():
         assert params == summary["strategies"][strategy]["chosen"]["parameters"]
-    assert set(best["adaptive"]) == {"reference.zeta"} | {f"identification.Gamma[{i}]" for i in range(1, 6)}
+    searched = {"reference.zeta"} | {f"identification.Gamma[{i}]" for i in range(1, 6)}
+    chosen_default = summary["strategies"]["adaptive"]["chosen"]["is_default"]
+    assert set(best["adaptive"]) == (set() if chosen_default else searched)
     # the table is a [controller.parameters] table: a scenario with it reproduces the study's score
     spec = tune.load_study(write(tmp_path))
     label, motion = spec.train[0]
@@ -210,3 +212,19 @@ def test_cli_tune_writes_parameters_a_scenario_can_load(tmp_path, capsys):
     peak0 = [float(np.max(np.abs(r0.abs_accel_m_per_s2[:, i])) / np.max(np.abs(u0.abs_accel_m_per_s2[:, i])))
              for i in range(3)]
     assert peak0 == next(iter(ens["motions"].values()))["peak"]
+
+
+def test_shipped_defaults_are_the_committed_study_designs():
+    """The FMU defaults of the adaptive and clipped-optimal strategies are the designs of the
+    committed study (docs/study/best_parameters.toml, written by `mr-cosim tune default`),
+    digit for digit; the passive strategy kept its default (the study's validation chose it)."""
+    from fmus.controller import mr_controller_fmu, mr_controller_laws
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "study" / "best_parameters.toml"
+    best = tomllib.loads(path.read_text(encoding="utf-8"))
+    assert mr_controller_fmu.fmu_parameters(mr_controller_laws.TUNED_ADAPTIVE) == best["adaptive"]
+    assert mr_controller_fmu.fmu_parameters(mr_controller_laws.TUNED_CLIPPED_OPTIMAL) == best["clipped-optimal"]
+    assert best["passive"] == {}
+    start = {v.name: v.start for v in mr_controller_fmu.variable_table(3)}
+    for name, value in {**best["adaptive"], **best["clipped-optimal"]}.items():
+        assert start[name] == value, name

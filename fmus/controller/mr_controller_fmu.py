@@ -143,6 +143,22 @@ VECTORS = (
 )
 
 
+def fmu_parameters(fields: dict) -> dict:
+    """MRController.fmu parameter values from ControllerConfig field values (a vector field
+    gives its five entries), e.g. ``fmu_parameters(law.IDENTIFICATION_EXPERIMENT)``."""
+    out = {}
+    for name, field, _, _ in SCALARS:
+        if field in fields:
+            out[name] = float(fields[field])
+    for names, field, _, _ in VECTORS:
+        if field in fields:
+            out.update({n: float(v) for n, v in zip(names, fields[field])})
+    unknown = set(fields) - {f for _, f, _, _ in SCALARS} - {f for _, f, _, _ in VECTORS}
+    if unknown:
+        raise KeyError(f"fields {sorted(unknown)}: not MRController.fmu parameters")
+    return out
+
+
 def default_config(n_stories: int) -> "law.ControllerConfig":
     """ControllerConfig defaults, with the nominal structure sized for ``n_stories``."""
     base = law.ControllerConfig()

@@ -120,8 +120,49 @@ _DEFAULT_STRUCT_LO, _DEFAULT_STRUCT_HI = projection_band(_DEFAULT_STRUCT_EST, ST
 #: Default reference model: floor 1 as a heavily damped oscillator at the nominal fundamental
 #: frequency (README "Reference controller defaults").
 _FIRST_MODE_RAD_PER_S = float(2.0 * math.pi * sfm.natural_frequencies_hz(_NOMINAL_STRUCTURE)[0])
-#: Reference-model frequency: half the nominal first mode (scripts/tune_adaptive.py, README).
-_DEFAULT_OMEGA = 0.5 * _FIRST_MODE_RAD_PER_S
+#: The tuned defaults of the adaptive and clipped-optimal strategies: the designs chosen by the
+#: design study ``mr-cosim tune default`` (cosim/data/studies/default.toml: differential evolution
+#: with equal budgets for every strategy on El Centro and band-limited noise, the choice made on
+#: held-out validation motions, the adaptive designs' estimates required to settle; results in
+#: docs/study/). The values are the study's ``best_parameters.toml``, digit for digit
+#: (tests/test_tune.py holds them equal).
+TUNED_ADAPTIVE = {
+    "zeta": 0.02488782510306076,
+    "omega_rad_per_s": 7.475773994597332,
+    "kappa_N_s_per_m": 5063.612526860988,
+    "P_diag": (2297400.8423679187, 746425.5336853367, 0.04885965333160938, 0.00398854312911097,
+               0.015416341406742038),
+    "Gamma_diag": (0.12836306134916453,) * 5,
+    "observer_gain_L": 4.900391576279481e-05,
+    "delta": 498.9658084588874,
+    "dead_zone_N": 0.27181814109392477,
+    "leakage_per_s": 45.851860735757555,
+    "gain_margin": 0.30916708798506126,
+}
+TUNED_CLIPPED_OPTIMAL = {
+    "lqg_accel_weight_s4_per_m2": 5041.107310535424,
+    "lqg_ground_accel_intensity_m2_per_s3": 1302.6688891113822,
+    "lqg_accel_noise_intensity_m2_per_s3": 0.00015155044087619473,
+    "lqg_disp_noise_intensity_m2_s": 3.869851357884068e-09,
+}
+#: The settings of the identification experiments (the paper's Fig 3, ``mr-cosim hysteresis``):
+#: the plain normalised gradient law at h Gamma = 1, no robust modification. The tuned adaptive
+#: design identifies barely at all (its settled estimates stay near the prior), which is right for
+#: control on this benchmark and wrong for an experiment about identification.
+IDENTIFICATION_EXPERIMENT = {"Gamma_diag": (1000.0,) * 5, "dead_zone_N": 0.0, "leakage_per_s": 0.0,
+                             "gain_margin": 1.0}
+_DEFAULT_OMEGA = TUNED_ADAPTIVE["omega_rad_per_s"]
+#: The defaults before the design study (a hand-made grid of 288 points, now gone): the plain
+#: gradient law at h Gamma = 1, the reference model at half the nominal first mode, the LQG
+#: weights of Dyke et al. as commonly reproduced. Kept so that tests of the law's properties at
+#: that operating point, and the README's before/after tables, can name them.
+HAND_TUNED_DEFAULTS = {
+    "zeta": 0.5, "omega_rad_per_s": 0.5 * _FIRST_MODE_RAD_PER_S, "kappa_N_s_per_m": 300.0,
+    "P_diag": tuple(1e-3 * v * v for v in _DEFAULT_STRUCT_EST), "Gamma_diag": (1000.0,) * 5,
+    "observer_gain_L": 0.0, "delta": 1.0, "dead_zone_N": 0.0, "leakage_per_s": 0.0, "gain_margin": 1.0,
+    "lqg_accel_weight_s4_per_m2": 1e6, "lqg_ground_accel_intensity_m2_per_s3": 1.0,
+    "lqg_accel_noise_intensity_m2_per_s3": 0.04, "lqg_disp_noise_intensity_m2_s": 0.04 / _FIRST_MODE_RAD_PER_S ** 4,
+}
 
 
 # --------------------------------------------------------------------------------------------
@@ -249,23 +290,25 @@ class ControllerConfig:
 
     Reference controller (paper eqs 9-13, DESIGN.md sec 2)
     -------------------------------------------------------
-    zeta : float, default 0.5 [-]
+    The defaults of the adaptive strategy (zeta, omega, kappa, P, Gamma, L, delta and the
+    robust modifications) and of the clipped-optimal one (the LQG weights and intensities) are
+    the designs of the design study ``mr-cosim tune default`` (:data:`TUNED_ADAPTIVE`,
+    :data:`TUNED_CLIPPED_OPTIMAL`; README "Does the paper's claim hold?").
+
+    zeta : float, default 0.0249 [-] (tuned)
         Damping ratio of the reference model ``x1'' + 2 zeta w x1' + w^2 x1 = -xg''``.
-        Heavily damped so that the command asks mostly for dissipation (README).
-    omega_rad_per_s : float, default (derived) ~17.1 rad/s
-        Natural frequency of the reference model: half the nominal structure's fundamental
-        frequency (5.44 Hz for Dyke 1996). Chosen by the grid search of
-        ``scripts/tune_adaptive.py`` on the default benchmark (El Centro and band-limited
-        random motion): a softer reference than the structure asks floor 1 to isolate rather
-        than to stiffen, which the semi-active damper can approximate by dissipating.
-    kappa_N_s_per_m : float, default 300 N s/m
+    omega_rad_per_s : float, default 7.48 rad/s (tuned)
+        Natural frequency of the reference model: about a quarter of the nominal structure's
+        fundamental frequency (34.2 rad/s, 5.44 Hz for Dyke 1996): a much softer reference
+        than the structure asks floor 1 to isolate, which the damper approaches by dissipating.
+    kappa_N_s_per_m : float, default 5064 N s/m (tuned)
         Feedback gain on the reference error ``xi``: error time constant ``m1/kappa``
-        ~0.33 s (m1 = 98.3 kg), and far below the discrete limit ``h kappa < 2 m1`` at 1 ms.
-        From the same grid search (1000 N s/m: score 1.10 against 1.08).
-    P_diag : 5 floats, default ``p * theta_S0**2`` with p = 1e-3 1/(N m) (derived)
-        Adaptation gains of eq 13, ``theta_S_hat' = -P phi_S xi`` [units of theta_i^2 per N m].
-        Scaled by the squared nominal parameters so that every entry adapts at the same
-        relative rate (README "Reference adaptation").
+        ~19 ms (m1 = 98.3 kg), below the discrete limit ``h kappa < 2 m1`` at 1 ms (5.1 < 98).
+    P_diag : 5 floats, default 1.6e-6 theta_S0**2 (tuned)
+        Adaptation gains of eq 13, ``theta_S_hat' = -P phi_S xi`` [units of theta_i^2 per N m],
+        proportional to the squared nominal parameters so that every entry adapts at the same
+        relative rate (README "Reference adaptation"); the study's factor is 1.6e-3 of the
+        former 1e-3 theta_S0**2: the structure estimates barely move within a record.
     structure_initial_estimates : 5 floats, default (derived) Dyke 1996
         ``theta_S_hat(0) = (k1+k2 [N/m], -k2 [N/m], c1+c2 [N s/m], -c2 [N s/m], m1 [kg])``.
     structure_lower_bounds, structure_upper_bounds : 5 floats, default (derived)
@@ -295,9 +338,11 @@ class ControllerConfig:
         observer), because ``z_hat`` depends on ``a0_hat``. False: the paper's
         ``-|x'| z_hat``, with which a0_hat diverged in the matched tests (README
         "Why the a0 sensitivity").
-    Gamma_diag : 5 floats, default (1000,)*5 1/s
+    Gamma_diag : 5 floats, default (0.128,)*5 1/s (tuned)
         Gains of eq 5 in the balanced coordinates. ``h max(Gamma) < 2`` is the discrete limit
-        (README "Gain limit"); 1000 1/s gives ``h Gamma = 1`` at 1 ms (margin 2).
+        (README "Gain limit"). The tuned design identifies slowly (with the settling
+        requirement of the study, and its leakage, its estimates stay near the prior);
+        identification experiments use :data:`IDENTIFICATION_EXPERIMENT` (1000 1/s).
     lambda1 : float, default 0.0 1/s; lambda2 : float, default 0.0 [-]
         Eq 6 ``Gamma' = l1 Gamma - l2 Gamma psi_N psi_N^T Gamma`` (l1 >= 0, 0 <= l2 < 2). Both
         0: constant Gamma (the paper's practice).
@@ -307,30 +352,31 @@ class ControllerConfig:
     mu : float, default 1.0 N^2
         Normalisation ``N = sqrt(mu + psi . psi)`` (the paper's rho; DESIGN renames it mu).
         1 N^2 = (1 N)^2: below ~1 N of force contributions adaptation is slowed.
-    observer_gain_L : float, default 0.0 m/(N s)
+    observer_gain_L : float, default 4.9e-5 m/(N s) (tuned)
         L of eq 4, ``0 <= L <= 1/s1``. 0: the observer is the identified model itself, for
         which the a0 sensitivity is exact (README "Observer"). At run time the effective gain
         is capped at ``1 / (h (sa_hat + s0_hat v))``, which keeps the sampled observer's error
         multiplier in [0, 1).
-    delta : float, default 1.0 N/V
+    delta : float, default 499 N/V (tuned)
         Regularisation of eq 7: ``d(q) = q`` if ``|q| >= delta`` else ``delta sign(q)``
-        (sign(0) = +1). 1 N/V: a voltage authority below 2.25 N (0.15 % of the ~1.5 kN
-        capacity) is treated as none.
+        (sign(0) = +1): a voltage authority below ``delta v_max`` is treated as ``delta``, which
+        with the tuned value softens the inverse at small strokes.
 
     Robust modifications of the gradient law (Ioannou & Sun 1996, ch. 8; README section 4.6)
     ------------------------------------------------------------------------------------------
-    All three are off at their defaults, which reproduce the plain law bit for bit.
-    dead_zone_N : float, default 0.0 N (off)
+    Each is off at 0 (dead zone, leakage) or 1 (gain margin), which reproduce the plain law bit
+    for bit; the tuned defaults switch all three on.
+    dead_zone_N : float, default 0.27 N (tuned; 0: off)
         Bound d0 of the continuous dead zone on the prediction error: the gradient law uses
         ``eps_d = eps - d0`` (eps > d0), ``eps + d0`` (eps < -d0), else 0; the observer (eq 4)
         and eq 6 are unchanged. Must be finite and >= 0. Set d0 to a bound of the force the
         LuGre model cannot represent (model mismatch, sensor noise).
-    leakage_per_s : float, default 0.0 1/s (off)
+    leakage_per_s : float, default 45.9 1/s (tuned; 0: off)
         sigma of the leakage (sigma-modification) toward the initial estimates:
         ``theta_k+1 = theta_k - (gradient step) - h sigma (theta_k - theta_M0)`` per entry,
         before the projection. Must be finite and >= 0; ``h sigma < 1`` is a step-size limit
         (:func:`step_size_limits` key ``"leakage"``).
-    gain_margin : float, default 1.0 [-] (off)
+    gain_margin : float, default 0.309 [-] (tuned; 1: off)
         Cap of the per-step normalised gain ``g = h psi^T Gamma psi / N^2`` (the contraction
         of the error along psi is ``1 - g``; stable for ``g < 2``): when ``g > 2 gain_margin``
         the step is scaled by ``2 gain_margin / g``. ``0 < gain_margin <= 1``; 1 leaves the
@@ -341,21 +387,18 @@ class ControllerConfig:
     ----------------------------------
     nominal_masses_kg, nominal_stiffnesses_N_per_m, nominal_damping_N_s_per_m : tuples
         Nominal structure of the H2/LQG design, default Dyke et al. (1996) (sfm).
-    lqg_accel_weight_s4_per_m2 : float, default 1e6 s^4/m^2
-        Weight q on each absolute floor acceleration in ``J = E[q |xa''|^2 + r f^2]``.
+    lqg_accel_weight_s4_per_m2 : float, default 5041 s^4/m^2 (tuned)
+        Weight q on each absolute floor acceleration in ``J = E[q |xa''|^2 + r f^2]`` (the
+        former hand-set 1e6 gave an ideal-actuator command of ~1.2 kN under El Centro).
     lqg_force_weight_per_N2 : float, default 1.0 1/N^2
-        Weight r on the control force. With q/r = 1e6 N^2 s^4/m^2 the LQG command with an
-        ideal actuator peaks at ~1.2 kN under the default benchmark (El Centro compressed 5x),
-        within the damper's 1-1.5 kN (README "Clipped-optimal weights").
-    lqg_ground_accel_intensity_m2_per_s3 : float, default 1.0 m^2/s^3
+        Weight r on the control force (only q/r matters; the study searches q).
+    lqg_ground_accel_intensity_m2_per_s3 : float, default 1303 m^2/s^3 (tuned)
         Intensity W of the white ground acceleration (process noise) of the Kalman filter.
-    lqg_accel_noise_intensity_m2_per_s3 : float, default 0.04 m^2/s^3
-        Intensity of each accelerometer's noise: W/25, the ratio used in the acceleration
-        feedback designs of Dyke et al. (as commonly reproduced; not checked here).
-    lqg_disp_noise_intensity_m2_s : float, default (derived) 0.04 / w1^4 m^2 s
-        Intensity of the displacement sensor's noise: the accelerometer value divided by
-        ``w1^4`` (w1 the nominal fundamental frequency), i.e. the same signal-to-noise ratio
-        for first-mode motion.
+    lqg_accel_noise_intensity_m2_per_s3 : float, default 1.5e-4 m^2/s^3 (tuned)
+        Intensity of each accelerometer's noise (formerly W/25, the ratio of Dyke et al.'s
+        acceleration feedback designs as commonly reproduced). Only the ratios W/V matter.
+    lqg_disp_noise_intensity_m2_s : float, default 3.9e-9 m^2 s (tuned)
+        Intensity of the displacement sensor's noise.
 
     Sensor ranges (input saturation)
     --------------------------------
@@ -375,10 +418,10 @@ class ControllerConfig:
     passive_voltage_V: float = 1.0
     v_max_V: float = _V_MAX_DEFAULT
     # reference controller
-    zeta: float = 0.5
+    zeta: float = TUNED_ADAPTIVE["zeta"]
     omega_rad_per_s: float = _DEFAULT_OMEGA
-    kappa_N_s_per_m: float = 300.0
-    P_diag: tuple = tuple(1e-3 * v * v for v in _DEFAULT_STRUCT_EST)
+    kappa_N_s_per_m: float = TUNED_ADAPTIVE["kappa_N_s_per_m"]
+    P_diag: tuple = TUNED_ADAPTIVE["P_diag"]
     structure_initial_estimates: tuple = _DEFAULT_STRUCT_EST
     structure_lower_bounds: tuple = _DEFAULT_STRUCT_LO
     structure_upper_bounds: tuple = _DEFAULT_STRUCT_HI
@@ -389,26 +432,26 @@ class ControllerConfig:
     damper_upper_bounds: tuple = _DEFAULT_DAMPER_HI
     damper_coordinate_nominal: Optional[tuple] = None
     a0_sensitivity: bool = True
-    Gamma_diag: tuple = (1000.0,) * 5
+    Gamma_diag: tuple = TUNED_ADAPTIVE["Gamma_diag"]
     lambda1: float = 0.0
     lambda2: float = 0.0
     Gamma_trace_max: Optional[float] = None
     mu: float = 1.0
-    observer_gain_L: float = 0.0
-    delta: float = 1.0
+    observer_gain_L: float = TUNED_ADAPTIVE["observer_gain_L"]
+    delta: float = TUNED_ADAPTIVE["delta"]
     # robust modifications of the gradient law (off at these values)
-    dead_zone_N: float = 0.0
-    leakage_per_s: float = 0.0
-    gain_margin: float = 1.0
+    dead_zone_N: float = TUNED_ADAPTIVE["dead_zone_N"]
+    leakage_per_s: float = TUNED_ADAPTIVE["leakage_per_s"]
+    gain_margin: float = TUNED_ADAPTIVE["gain_margin"]
     # clipped-optimal
     nominal_masses_kg: tuple = _NOMINAL_STRUCTURE.masses_kg
     nominal_stiffnesses_N_per_m: tuple = _NOMINAL_STRUCTURE.stiffnesses_N_per_m
     nominal_damping_N_s_per_m: tuple = _NOMINAL_STRUCTURE.damping_N_s_per_m
-    lqg_accel_weight_s4_per_m2: float = 1e6
+    lqg_accel_weight_s4_per_m2: float = TUNED_CLIPPED_OPTIMAL["lqg_accel_weight_s4_per_m2"]
     lqg_force_weight_per_N2: float = 1.0
-    lqg_ground_accel_intensity_m2_per_s3: float = 1.0
-    lqg_accel_noise_intensity_m2_per_s3: float = 0.04
-    lqg_disp_noise_intensity_m2_s: float = 0.04 / _FIRST_MODE_RAD_PER_S ** 4
+    lqg_ground_accel_intensity_m2_per_s3: float = TUNED_CLIPPED_OPTIMAL["lqg_ground_accel_intensity_m2_per_s3"]
+    lqg_accel_noise_intensity_m2_per_s3: float = TUNED_CLIPPED_OPTIMAL["lqg_accel_noise_intensity_m2_per_s3"]
+    lqg_disp_noise_intensity_m2_s: float = TUNED_CLIPPED_OPTIMAL["lqg_disp_noise_intensity_m2_s"]
     # sensor ranges
     max_abs_displacement_m: float = 1.0
     max_abs_velocity_m_per_s: float = 10.0
