@@ -462,6 +462,9 @@ def test_identification_converges_on_matched_lugre_plant():
     print(f"\nmatched LuGre: all five estimates within 2 % from t = {t_conv:.2f} s "
           f"(paper: within 2 s); final relative errors {np.round(rel[-1], 5)}")
     assert np.all(rel[-int(5.0 / H):] < 0.02)  # the last 5 s inside the band
+    # the figure the READMEs quote (17.9 s for this seed): 0.5 s is 3 % of it, room for a libm
+    # that rounds differently, not for a weaker gain (10x smaller Gamma: 29.4 s)
+    assert abs(t_conv - 17.9) <= 0.5
 
 
 def test_gain_limit_of_the_discrete_gradient_law():

@@ -1,0 +1,77 @@
+"""The figures the README's verdict quotes, recomputed: the compare table's rows it cites, the
+issue's targets on El Centro, and the study's table against the committed study summary.
+
+References: the README's own numbers (each printed there by `mr-cosim compare` or
+`mr-cosim tune default` as they ran). Margins: 0.5 % of a value for a rerun on another libm
+(the runs are deterministic; the adaptive loop is no longer round-off sensitive with the tuned
+defaults, tests/test_ssp.py), nothing wider.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import compiled, experiments, metrics, native
+from cosim import scenario as sc
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.skipif(native.c_compiler() is None and not compiled.available(),
+                                reason="the figures are recomputed on the compiled backend")
+
+
+def run(motion, **changes):
+    s = sc.Scenario().replace(simulation={"backend": "compiled"})
+    if motion == "random":
+        s = s.replace(ground_motion=experiments.RANDOM_MOTION)
+    s = experiments.case_scenario(s, changes)
+    return experiments.run_scenario(s, {})[1]
+
+
+def readme_row(motion: str, label: str) -> list:
+    """The compare table's row of the README, as numbers."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    line = next(ln for ln in text.splitlines() if ln.startswith(f"| {motion} | {label} |"))
+    return [float(c) if re.fullmatch(r"-?[0-9.]+", c.strip()) else None for c in line.strip("|").split("|")[2:]]
+
+
+@pytest.mark.parametrize("motion", ["El Centro", "random"])
+@pytest.mark.parametrize("key, label", [("adaptive", "adaptive"), ("clipped-optimal", "clipped-optimal"),
+                                        ("passive-1V", "passive-on 1.0 V")])
+def test_compare_rows_of_the_readme(motion, key, label):
+    changes = dict(next(c for k, _, c in experiments.COMPARE_CASES if k == key))
+    s = metrics.summary(run("El Centro" if motion == "El Centro" else "random", **changes))
+    row = readme_row(motion, label)
+    got = s["peak_abs_accel_m_per_s2"] + s["rms_abs_accel_m_per_s2"]
+    np.testing.assert_allclose(got, row[:6], rtol=5e-3, atol=1e-3)  # printed to 3 decimals
+
+
+def test_issue_targets_on_el_centro_8s():
+    """The README: mean-over-floors RMS ratio 0.1542 (target <= 0.1545, met), J2 0.307 (target
+    <= 0.295, not met), on El Centro x5 over an 8 s window."""
+    base = sc.Scenario().replace(simulation={"backend": "compiled", "duration_s": 8.0})
+    u = experiments.run_scenario(base.replace(damper={"enabled": False}), {})[1]
+    r = experiments.run_scenario(base, {})[1]
+    su, s = metrics.summary(u), metrics.summary(r)
+    rms = float(np.mean(np.array(s["rms_abs_accel_m_per_s2"]) / np.array(su["rms_abs_accel_m_per_s2"])))
+    j2 = metrics.benchmark_criteria(r, u)["J2"]
+    assert rms <= 0.1545 and abs(rms - 0.1542) <= 5e-4
+    assert abs(j2 - 0.307) <= 5e-4  # printed to 3 decimals: half a unit of the last
+
+
+def test_study_table_of_the_readme_is_the_committed_summary():
+    """The README's study table is docs/study/summary.md's, and its cited scores are there."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    summary_md = (ROOT / "docs" / "study" / "summary.md").read_text(encoding="utf-8")
+    table = summary_md.split("\n\n")[1]
+    assert table in readme
+    summary = json.loads((ROOT / "docs" / "study" / "summary.json").read_text(encoding="utf-8"))
+    e = summary["strategies"]
+    assert round(e["adaptive"]["tuned"]["test"]["objective"], 4) == 0.3375
+    assert round(e["clipped-optimal"]["tuned"]["test"]["objective"], 4) == 0.3587
+    assert round(e["adaptive-frozen-prior"]["tuned"]["test"]["objective"], 4) == 0.3377
+    assert e["passive"]["chosen"]["is_default"]
