@@ -91,11 +91,6 @@ from pathlib import Path
 
 import numpy as np
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python < 3.11
-    import tomli as tomllib
-
 from . import experiments as ex
 from . import metrics
 from . import scenario as sc
@@ -286,17 +281,7 @@ def _scatter(where, key, value, distribution):
 
 def load_spec(path) -> EnsembleSpec:
     """Read and check an ensemble spec (a TOML file, or a shipped one by name: ``default``)."""
-    path = Path(path)
-    if not path.is_file() and path.suffix == "" and str(path) in shipped_specs():
-        path = shipped_specs()[str(path)]
-    if not path.is_file():
-        raise EnsembleError(f"{path}: no such ensemble spec (shipped specs: {', '.join(shipped_specs())})")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise EnsembleError(f"{path}: not valid TOML: {exc}") from None
-    except UnicodeDecodeError as exc:
-        raise EnsembleError(f"{path}: not a UTF-8 text file ({exc.reason})") from None
+    path, data = sc.read_spec_file(path, shipped_specs(), EnsembleError, "ensemble spec")
     return spec_from_dict(data, origin=str(path), name=path.stem, base_dir=str(path.parent))
 
 
@@ -319,9 +304,8 @@ def spec_from_dict(data: dict, origin: str = "spec", name: str = "ensemble", bas
     strategies = ("uncontrolled",) + tuple(s for s in STRATEGY_KEYS if s in strategies and s != "uncontrolled")
     duration_s = _number(w, "duration_s", data.get("duration_s", 0.0), ">= 0", lambda v: v >= 0)
     base_ref = _string(w, "scenario", data.get("scenario", "default"))
-    base_path = Path(base_dir) / base_ref
     try:
-        base = sc.load(base_path if base_path.is_file() else base_ref)
+        base = sc.load_referenced(base_ref, base_dir)
     except sc.ScenarioError as exc:
         raise EnsembleError(f"{w}: scenario = {base_ref!r}: {exc}") from None
     backend = _string(w, "backend", data.get("backend", "auto"), ENSEMBLE_BACKENDS)
@@ -626,9 +610,10 @@ def chunks(todo: Sequence[int], backend: str, n_workers: int) -> list:
 
 
 # -- the results file ---------------------------------------------------------------------------
-def read_results(path: Path, repair: bool = False) -> tuple[dict | None, dict]:
-    """(header or None, {sample id: row}) of a results file. A last line cut short by a crash is
-    ignored (and cut off with ``repair``); the first row of a sample wins."""
+def read_jsonl(path: Path, key: Callable[[dict], object], repair: bool = False) -> tuple[dict | None, dict]:
+    """(header or None, {key(row): row}) of a file of a header line and then one JSON row per
+    line, appended as work finishes (ensemble results, design-study evaluations). A last line
+    cut short by a crash is ignored (and cut off with ``repair``); the first row of a key wins."""
     path = Path(path)
     if not path.is_file():
         return None, {}
@@ -647,12 +632,17 @@ def read_results(path: Path, repair: bool = False) -> tuple[dict | None, dict]:
         if header is None:
             header = obj
         else:
-            rows.setdefault(obj["sample"], obj)
+            rows.setdefault(key(obj), obj)
         good = offset = end
     if repair and good < len(data):
         with open(path, "r+b") as fh:
             fh.truncate(good)
     return header, rows
+
+
+def read_results(path: Path, repair: bool = False) -> tuple[dict | None, dict]:
+    """(header or None, {sample id: row}) of a results file (:func:`read_jsonl`)."""
+    return read_jsonl(path, lambda row: row["sample"], repair)
 
 
 def _append(fh, obj) -> None:

@@ -619,41 +619,31 @@ _ELCENTRO = {
 _PEER_CITATION = "cite Ancheta T.D. et al. (2014), NGA-West2 database, Earthquake Spectra 30(3), 989-1005"
 _SIMCENTER = "via NHERI-SimCenter/EE-UQ (BSD-2-Clause repository), {path} @ {commit}"
 
+_EEUQ_2 = "17d664caa6c24d4b6b19995a795aee2b84ebb0ac"
+
+
+def _peer(file, title, rsn, event, path, commit=_EEUQ_2):
+    return dict(file=file, name=f"{title} (PEER NGA-West2 RSN{rsn})",
+                provenance=(f"PEER NGA-West2 RSN {rsn}, {event}; " + _SIMCENTER.format(path=path, commit=commit)
+                            + "; " + _PEER_CITATION))
+
+
 #: The further PEER NGA-West2 records shipped with the package, by name (:func:`record`);
 #: provenance in ``data/ground_motions/README.md``. As recorded (not compressed, not scaled).
 RECORDS = {
-    "taft1952": dict(
-        file="taft1952_TaftLincolnSchool-021.AT2",
-        name="Kern County 1952, Taft Lincoln School, 21 deg (PEER NGA-West2 RSN15)",
-        provenance=("PEER NGA-West2 RSN 15, Kern County 1952-07-21, Taft Lincoln School, component 021; "
-                    + _SIMCENTER.format(path="Tests/eeuq-0003/templatedir/RSN15_KERN_TAF021.AT2",
-                                        commit="3c5339f74b86998fc68af0df7cf1b4e2ce7b1cf7")
-                    + "; " + _PEER_CITATION),
-    ),
-    "lomaprieta1989": dict(
-        file="lomaprieta1989_PaloAltoSLAC-360.AT2",
-        name="Loma Prieta 1989, Palo Alto SLAC Lab, 360 deg (PEER NGA-West2 RSN787)",
-        provenance=("PEER NGA-West2 RSN 787, Loma Prieta 1989-10-18, Palo Alto - SLAC Lab, component 360; "
-                    + _SIMCENTER.format(path="Examples/eeuq-0010/src/templatedir_SIM/RSN787_LOMAP_SLC360.AT2",
-                                        commit="17d664caa6c24d4b6b19995a795aee2b84ebb0ac")
-                    + "; " + _PEER_CITATION),
-    ),
-    "chichi1999": dict(
-        file="chichi1999_TCU078-E.AT2",
-        name="Chi-Chi 1999, TCU078, E (PEER NGA-West2 RSN1512)",
-        provenance=("PEER NGA-West2 RSN 1512, Chi-Chi (Taiwan) 1999-09-20, TCU078, component E; "
-                    + _SIMCENTER.format(path="Examples/eeuq-0010/src/templatedir_SIM/RSN1512_CHICHI_TCU078-E.AT2",
-                                        commit="17d664caa6c24d4b6b19995a795aee2b84ebb0ac")
-                    + "; " + _PEER_CITATION),
-    ),
-    "northridge1994": dict(
-        file="northridge1994_SylmarConverterSta-142.AT2",
-        name="Northridge 1994, Sylmar Converter Station, 142 deg (PEER NGA-West2 RSN1084)",
-        provenance=("PEER NGA-West2 RSN 1084, Northridge-01 1994-01-17, Sylmar - Converter Sta, component 142; "
-                    + _SIMCENTER.format(path="Examples/eeuq-0010/src/templatedir_SIM/RSN1084_NORTHR_SCS142.AT2",
-                                        commit="17d664caa6c24d4b6b19995a795aee2b84ebb0ac")
-                    + "; " + _PEER_CITATION),
-    ),
+    "taft1952": _peer("taft1952_TaftLincolnSchool-021.AT2", "Kern County 1952, Taft Lincoln School, 21 deg", 15,
+                      "Kern County 1952-07-21, Taft Lincoln School, component 021",
+                      "Tests/eeuq-0003/templatedir/RSN15_KERN_TAF021.AT2", "3c5339f74b86998fc68af0df7cf1b4e2ce7b1cf7"),
+    "lomaprieta1989": _peer("lomaprieta1989_PaloAltoSLAC-360.AT2", "Loma Prieta 1989, Palo Alto SLAC Lab, 360 deg",
+                            787, "Loma Prieta 1989-10-18, Palo Alto - SLAC Lab, component 360",
+                            "Examples/eeuq-0010/src/templatedir_SIM/RSN787_LOMAP_SLC360.AT2"),
+    "chichi1999": _peer("chichi1999_TCU078-E.AT2", "Chi-Chi 1999, TCU078, E", 1512,
+                        "Chi-Chi (Taiwan) 1999-09-20, TCU078, component E",
+                        "Examples/eeuq-0010/src/templatedir_SIM/RSN1512_CHICHI_TCU078-E.AT2"),
+    "northridge1994": _peer("northridge1994_SylmarConverterSta-142.AT2",
+                            "Northridge 1994, Sylmar Converter Station, 142 deg", 1084,
+                            "Northridge-01 1994-01-17, Sylmar - Converter Sta, component 142",
+                            "Examples/eeuq-0010/src/templatedir_SIM/RSN1084_NORTHR_SCS142.AT2"),
 }
 
 

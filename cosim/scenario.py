@@ -278,6 +278,29 @@ def validate(s: Scenario, origin: str = "scenario") -> Scenario:
     return s
 
 
+def read_spec_file(path, shipped: dict, error: type, what: str) -> tuple:
+    """``(path, parsed TOML)`` of a spec file, or of a shipped one by name (``shipped``: name ->
+    path); ``error(message)`` naming the file for a missing, unreadable or malformed one.
+    Shared by scenarios, ensemble specs and study specs."""
+    p = Path(path)
+    if not p.is_file() and p.suffix == "" and str(p) in shipped:
+        p = shipped[str(p)]
+    if not p.is_file():
+        raise error(f"{p}: no such {what} (shipped {what}s: {', '.join(shipped)})")
+    try:
+        return p, tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{p}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise error(f"{p}: not a UTF-8 text file ({exc.reason})") from None
+
+
+def load_referenced(ref: str, base_dir: str) -> "Scenario":
+    """The scenario a spec names: a path relative to the spec's folder, or a shipped name."""
+    path = Path(base_dir) / ref
+    return load(path if path.is_file() else ref)
+
+
 def shipped_scenarios() -> dict:
     """Name -> path of the scenarios shipped with the package (``cosim/data/scenarios``)."""
     folder = Path(__file__).resolve().parent / "data" / "scenarios"
@@ -287,18 +310,7 @@ def shipped_scenarios() -> dict:
 def load(path) -> Scenario:
     """Read and check a scenario file, or a shipped scenario by name (``default``,
     ``random``, ...); ScenarioError names the file and the key."""
-    path = Path(path)
-    if not path.is_file() and path.suffix == "" and str(path) in shipped_scenarios():
-        path = shipped_scenarios()[str(path)]
-    if not path.is_file():
-        raise ScenarioError(f"{path}: no such scenario file (shipped scenarios: "
-                            f"{', '.join(shipped_scenarios())})")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{path}: not a UTF-8 text file ({exc.reason})") from None
+    path, data = read_spec_file(path, shipped_scenarios(), ScenarioError, "scenario file")
     return from_dict(data, origin=str(path), name=path.stem, base_dir=str(path.parent))
 
 

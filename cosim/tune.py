@@ -88,11 +88,6 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python < 3.11
-    import tomli as tomllib
-
 from . import design
 from . import scenario as sc
 
@@ -207,15 +202,7 @@ def shipped_studies() -> dict:
 
 def load_study(path) -> StudySpec:
     """Read and check a study spec, or a shipped one by name (``default``)."""
-    p = Path(path)
-    if not p.is_file() and p.suffix == "" and str(p) in shipped_studies():
-        p = shipped_studies()[str(p)]
-    if not p.is_file():
-        raise StudyError(f"{p}: no such study spec (shipped specs: {', '.join(shipped_studies())})")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise StudyError(f"{p}: not valid TOML: {exc}") from None
+    p, data = sc.read_spec_file(path, shipped_studies(), StudyError, "study spec")
     return study_from_dict(data, origin=str(p), name=p.stem, base_dir=str(p.parent))
 
 
@@ -324,9 +311,8 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
     base_ref = data.get("scenario", "default")
     if not isinstance(base_ref, str):
         raise _fail(w, "scenario", base_ref, "expected a scenario name or path")
-    base_path = Path(base_dir) / base_ref
     try:
-        base = sc.load(base_path if base_path.is_file() else base_ref)
+        base = sc.load_referenced(base_ref, base_dir)
     except sc.ScenarioError as exc:
         raise StudyError(f"{w}: scenario = {base_ref!r}: {exc}") from None
     base = base.replace(simulation={"backend": "compiled"})
@@ -454,29 +440,11 @@ def _key(strategy: str, phase: str, x) -> str:
 
 
 def _read(path: Path) -> tuple:
-    """(header or None, {key: row}); a last line cut short by a crash is ignored and cut off."""
-    if not path.is_file():
-        return None, {}
-    data = path.read_bytes()
-    header, rows, good = None, {}, 0
-    offset = 0
-    for line in data.splitlines(keepends=True):
-        if not line.endswith(b"\n"):
-            break
-        try:
-            obj = json.loads(line)
-        except json.JSONDecodeError:
-            break
-        if header is None:
-            header = obj
-        else:
-            rows.setdefault(_key(obj["strategy"], obj["phase"], obj["x"]), obj)
-        offset += len(line)
-        good = offset
-    if good < len(data):
-        with open(path, "r+b") as fh:
-            fh.truncate(good)
-    return header, rows
+    """(header or None, {key: row}) of the evaluations file; a last line cut short by a crash
+    is ignored and cut off."""
+    from .ensemble import read_jsonl
+
+    return read_jsonl(path, lambda obj: _key(obj["strategy"], obj["phase"], obj["x"]), repair=True)
 
 
 class _Evaluator:

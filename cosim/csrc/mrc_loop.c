@@ -300,6 +300,20 @@ static int controller_step(loop_t *L, double t, const double *in) {
     return 0;
 }
 
+/* the controller's inputs from the structure's outputs (yv), the ground and the damper force,
+ * in value-reference order x1 x2 x1' x2' xg'' f a_1..a_n (the default connections) */
+static void controller_inputs(const loop_t *L, double xg, double f, double *cin) {
+    const int n = L->n;
+    int i;
+    cin[0] = L->yv[0];
+    cin[1] = L->yv[1];
+    cin[2] = L->yv[n];
+    cin[3] = L->yv[n + 1];
+    cin[4] = xg;
+    cin[5] = f;
+    for (i = 0; i < n; i++) cin[6 + i] = L->yv[2 * n + i];
+}
+
 /* one recorded row: channel values -> the run's output */
 static void record(loop_t *L, double xg, double force) {
     mrc_run *r = L->r;
@@ -350,20 +364,13 @@ static int run_gauss_seidel(loop_t *L) {
     double vd = r->with_controller ? 0.0 : r->fixed_voltage; /* damper.voltage */
     double f = r->with_damper ? 0.0 : r->fixed_force;       /* structure.damper_force */
     long k, next_rec = 0;
-    int i;
     for (k = 0; k <= r->n_steps; k++) {
         const double t = (double)k * h, xg = r->ground[k];
         const double x1 = L->s[0], v1 = L->s[n];
         if (r->with_damper) f = damper_force(&L->d, x1, v1, vd);
         if (r->with_controller) {
             structure_outputs(L, f);
-            cin[0] = L->yv[0];
-            cin[1] = L->yv[1];
-            cin[2] = L->yv[n];
-            cin[3] = L->yv[n + 1];
-            cin[4] = xg;
-            cin[5] = f;
-            for (i = 0; i < n; i++) cin[6 + i] = L->yv[2 * n + i];
+            controller_inputs(L, xg, f, cin);
             if (controller_step(L, t, cin)) return 1;
             vd = L->ctl_out[0];
             f = damper_force(&L->d, x1, v1, vd);
@@ -408,13 +415,7 @@ static int run_jacobi(loop_t *L) {
         }                                                            \
         if (r->with_controller) {                                    \
             d_v = L->ctl_out[0];                                     \
-            cin[0] = L->yv[0];                                       \
-            cin[1] = L->yv[1];                                       \
-            cin[2] = L->yv[n];                                       \
-            cin[3] = L->yv[n + 1];                                   \
-            cin[4] = g;                                              \
-            cin[5] = force;                                          \
-            for (i = 0; i < n; i++) cin[6 + i] = L->yv[2 * n + i];   \
+            controller_inputs(L, g, force, cin);                     \
         }                                                            \
     } while (0)
     g = r->ground[0];
