@@ -719,6 +719,17 @@ def summary_markdown(spec: StudySpec, summary: dict) -> str:
                     m = e[d][phase]["motions"].get(label)
                     cells.append("-" if m is None else f"{np.mean(m['peak']):.3f} / {np.mean(m['rms']):.3f}")
             out.append(f"| {phase} | {label} | " + " | ".join(cells) + " |")
+    names = list(summary["strategies"])
+    out += ["", "Per floor on the held-out test motions, tuned designs: peak / uncontrolled peak and RMS / "
+            "uncontrolled RMS of floors 1, 2, 3, ...:", "",
+            "| motion | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for label, _ in spec.motions("test"):
+        cells = []
+        for e in summary["strategies"].values():
+            m = e["tuned"]["test"]["motions"].get(label)
+            cells.append("-" if m is None else " ".join(f"{v:.3f}" for v in m["peak"]) + " / "
+                         + " ".join(f"{v:.3f}" for v in m["rms"]))
+        out.append(f"| {label} | " + " | ".join(cells) + " |")
     out += ["", "The damper estimates after 2 s of each training motion (variation: total variation of "
             "log10(estimate) per second, the largest of the five; at bound: the largest fraction of the time "
             "an estimate sits at a projection bound; NRMSE: force prediction error, with adaptation and with "

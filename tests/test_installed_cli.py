@@ -1,0 +1,120 @@
+"""The installed `mr-cosim` command, run as a user runs it: the entry point of the environment's
+installed package, from a folder outside the checkout (pytest itself imports the source tree).
+
+What each case checks against: the files the command says it wrote exist and parse, and the
+package it ran is the installed one (not the checkout), so that package data (scenarios,
+records, ensemble and study specs, the C sources of the compiled loop) missing from the wheel
+fail here.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = Path(sys.executable).with_name("mr-cosim")
+
+
+def installed_package_dir():
+    """Where `import cosim` resolves from outside the checkout (None: not installed)."""
+    proc = subprocess.run([sys.executable, "-c", "import cosim, os; print(os.path.dirname(cosim.__file__))"],
+                          capture_output=True, text=True, cwd="/", env={**os.environ, "PYTHONPATH": ""})
+    return Path(proc.stdout.strip()) if proc.returncode == 0 else None
+
+
+PKG = installed_package_dir()
+pytestmark = pytest.mark.skipif(not SCRIPT.is_file() or PKG is None or ROOT in PKG.parents,
+                                reason="the package is not installed (non-editable) in this environment")
+
+
+def mr_cosim(*args, cwd: Path, timeout=300):
+    env = {**os.environ, "PYTHONPATH": ""}
+    proc = subprocess.run([str(SCRIPT), *args], capture_output=True, text=True, cwd=cwd, timeout=timeout, env=env)
+    assert proc.returncode == 0, f"mr-cosim {' '.join(args)} failed:\n{proc.stdout}\n{proc.stderr}"
+    return proc.stdout
+
+
+def test_it_is_the_installed_package():
+    assert "site-packages" in str(PKG) or "dist-packages" in str(PKG)
+
+
+@pytest.mark.parametrize("name", ["default", "random", "kanai_tajimi", "peer_record", "passive_on", "lugre_plant",
+                                  "jacobi"])
+def test_every_shipped_scenario_runs_on_the_compiled_backend(name, tmp_path):
+    out = mr_cosim("run", name, "--backend", "compiled", "--out", str(tmp_path / "out"), cwd=tmp_path)
+    assert "wrote" in out
+    data = json.loads((tmp_path / "out" / f"{name}.json").read_text(encoding="utf-8"))
+    assert data["info"]["backend"] == "compiled"
+
+
+@pytest.mark.parametrize("record", ["taft1952", "lomaprieta1989", "chichi1999", "northridge1994"])
+def test_every_shipped_record_runs(record, tmp_path):
+    scen = tmp_path / "s.toml"
+    scen.write_text(textwrap.dedent(f"""
+        [simulation]
+        backend = "compiled"
+        duration_s = 2.0
+        [ground_motion]
+        source = "{record}"
+        pga_g = 0.3188
+    """), encoding="utf-8")
+    mr_cosim("run", str(scen), "--out", str(tmp_path / "out"), cwd=tmp_path)
+    assert (tmp_path / "out" / "s.csv").stat().st_size > 1000
+
+
+def test_build_and_validate(tmp_path):
+    mr_cosim("build", "--out", str(tmp_path / "fmus"), cwd=tmp_path)
+    out = mr_cosim("validate", str(tmp_path / "fmus"), cwd=tmp_path)
+    assert out.count("0 problems") == 4
+
+
+def test_the_shipped_ensemble_spec(tmp_path):
+    # the shipped spec by name (package data): 40 samples x 7 strategies on the compiled loop
+    out = mr_cosim("ensemble", "default", "--backend", "compiled", "--workers", "1", "--out", str(tmp_path / "e"),
+                   cwd=tmp_path, timeout=600)
+    assert "40 samples (40 new)" in out
+    assert (tmp_path / "e" / "summary.md").is_file()
+
+
+def test_tune_on_a_tiny_spec(tmp_path):
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(textwrap.dedent("""
+        budget = 8
+        population = 4
+        candidates = 1
+        strategies = ["passive"]
+        [[train]]
+        label = "noise"
+        source = "band-limited"
+        duration_s = 1.0
+        rms_m_per_s2 = 0.5
+        [[validation]]
+        label = "Taft"
+        source = "taft1952"
+        pga_g = 0.3188
+        [[test]]
+        label = "Kanai-Tajimi"
+        source = "kanai-tajimi"
+        duration_s = 1.0
+        rms_m_per_s2 = 0.5
+        [space.passive]
+        "passive_voltage" = [0.0, 2.25, "linear"]
+    """), encoding="utf-8")
+    out = mr_cosim("tune", str(spec), "--workers", "1", "--out", str(tmp_path / "t"), cwd=tmp_path)
+    assert "| passive | tuned |" in out
+    assert (tmp_path / "t" / "best_parameters.toml").is_file()
+
+
+def test_the_shipped_study_spec_loads_from_the_installed_package(tmp_path):
+    proc = subprocess.run([sys.executable, "-c", "from cosim import tune; s = tune.load_study('default'); "
+                           "print(len(s.strategies), len(s.test), len(s.ensemble))"],
+                          capture_output=True, text=True, cwd=tmp_path, env={**os.environ, "PYTHONPATH": ""})
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["5", "6", "40"]
