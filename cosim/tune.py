@@ -289,7 +289,7 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
     if not isinstance(name, str) or not name:
         raise _fail(w, "name", name, "expected a non-empty string")
     seed = _int(w, "seed", data.get("seed", 0), 0)
-    population = _int(w, "population", data.get("population", 40), 4)
+    population = _int(w, "population", data.get("population", 40), 5)  # differential evolution needs 5
     budget = _int(w, "budget", data.get("budget", 1200), 1)
     if budget < 2 * population:
         raise _fail(w, "budget", budget, f"expected at least 2 * population = {2 * population} "

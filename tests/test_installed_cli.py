@@ -51,7 +51,7 @@ def test_every_shipped_scenario_runs_on_the_compiled_backend(name, tmp_path):
     out = mr_cosim("run", name, "--backend", "compiled", "--out", str(tmp_path / "out"), cwd=tmp_path)
     assert "wrote" in out
     data = json.loads((tmp_path / "out" / f"{name}.json").read_text(encoding="utf-8"))
-    assert data["info"]["backend"] == "compiled"
+    assert data["run"]["backend"] == "compiled"
 
 
 @pytest.mark.parametrize("record", ["taft1952", "lomaprieta1989", "chichi1999", "northridge1994"])
@@ -86,8 +86,8 @@ def test_the_shipped_ensemble_spec(tmp_path):
 def test_tune_on_a_tiny_spec(tmp_path):
     spec = tmp_path / "tiny.toml"
     spec.write_text(textwrap.dedent("""
-        budget = 8
-        population = 4
+        budget = 10
+        population = 5
         candidates = 1
         strategies = ["passive"]
         [[train]]

@@ -103,6 +103,7 @@ def test_a_planted_optimum_is_found_with_the_exact_budget():
     ('"reference.zeta" = [0.02, 2.0, "log"]', '"reference.zeta" = [0.02, 2.0, "cubic"]', "reference.zeta"),
     ('"identification.Gamma[*]"', '"identification.Gama[*]"', "identification.Gama[*]"),
     ("budget = 16", "budget = 8", "budget"),
+    ("population = 8", "population = 4", "population"),  # differential evolution needs 5 at least
     ('strategies = ["passive", "adaptive"]', 'strategies = ["passive", "fuzzy"]', "strategies"),
 ])
 def test_bad_spec_is_a_one_line_error_naming_file_and_key_and_writes_nothing(tmp_path, old, new, key, capsys):
