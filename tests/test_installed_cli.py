@@ -30,8 +30,9 @@ def installed_package_dir():
 
 
 PKG = installed_package_dir()
-pytestmark = pytest.mark.skipif(not SCRIPT.is_file() or PKG is None or ROOT in PKG.parents,
-                                reason="the package is not installed (non-editable) in this environment")
+pytestmark = [pytest.mark.skipif(not SCRIPT.is_file() or PKG is None or ROOT in PKG.parents,
+                                 reason="the package is not installed (non-editable) in this environment"),
+              pytest.mark.slow]  # about a minute: each case starts the command afresh
 
 
 def mr_cosim(*args, cwd: Path, timeout=300):
