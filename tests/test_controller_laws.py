@@ -440,7 +440,8 @@ def test_identification_input_is_persistently_exciting():
     assert min(lams) > 1e-4
 
 
-def test_identification_converges_on_matched_lugre_plant():
+@pytest.mark.parametrize("seed, quoted_s", [(1, 17.9), (3, 34.2), (4, 13.0)])
+def test_identification_converges_on_matched_lugre_plant(seed, quoted_s):
     """All five physical estimates reach the true parameters within 2 % from +-30 % and stay
     there, on the PE input, with the default gains and the default nominal damper as truth.
 
@@ -453,7 +454,7 @@ def test_identification_converges_on_matched_lugre_plant():
     init = phys * np.array([1.3, 0.7, 1.3, 0.7, 1.3])
     cfg = _cfg(strategy=cl.STRATEGY_PASSIVE, damper_initial_estimates=tuple(init),
                damper_coordinate_nominal=tuple(phys))
-    xd, volt = _pe_damper_input(true.a0_per_m, 45.0, seed=1)
+    xd, volt = _pe_damper_input(true.a0_per_m, 45.0, seed=seed)
     _, est, fhat, f = _run_identification(cfg, dm.LuGreDamper(true, VMAX), xd, volt)
     rel = np.abs(est / phys - 1.0)
     inside = np.all(rel < 0.02, axis=1)
@@ -462,9 +463,10 @@ def test_identification_converges_on_matched_lugre_plant():
     print(f"\nmatched LuGre: all five estimates within 2 % from t = {t_conv:.2f} s "
           f"(paper: within 2 s); final relative errors {np.round(rel[-1], 5)}")
     assert np.all(rel[-int(5.0 / H):] < 0.02)  # the last 5 s inside the band
-    # the figure the READMEs quote (17.9 s for this seed): 0.5 s is 3 % of it, room for a libm
-    # that rounds differently, not for a weaker gain (10x smaller Gamma: 29.4 s)
-    assert abs(t_conv - 17.9) <= 0.5
+    # the figures the READMEs quote per seed (17.9, 34.2, 13.0 s; seed 2 does not converge within
+    # the 45 s input): 0.5 s, room for a libm that rounds differently, not for a weaker gain
+    # (10x smaller Gamma: 29.4 s instead of 17.9 s for seed 1)
+    assert abs(t_conv - quoted_s) <= 0.5
 
 
 def test_gain_limit_of_the_discrete_gradient_law():
