@@ -30,7 +30,7 @@ def installed_package_dir():
 
 
 PKG = installed_package_dir()
-pytestmark = [pytest.mark.skipif(not SCRIPT.is_file() or PKG is None or ROOT in PKG.parents,
+pytestmark = [pytest.mark.skipif(not SCRIPT.is_file() or PKG is None or PKG.resolve() == (ROOT / "cosim").resolve(),
                                  reason="the package is not installed (non-editable) in this environment"),
               pytest.mark.slow]  # about a minute: each case starts the command afresh
 
