@@ -668,15 +668,8 @@ def record(name: str) -> GroundMotion:
     return _load_packaged(tuple(RECORDS[name].items()))
 
 
-@functools.lru_cache(maxsize=None)
 def _load_elcentro(source):
-    spec = _ELCENTRO[source]
-    resource = importlib.resources.files("cosim").joinpath("data", "ground_motions", spec["file"])
-    with importlib.resources.as_file(resource) as file_path:
-        motion = read_csv(file_path, units="g") if spec["file"].endswith(".csv") \
-            else read_at2(file_path)
-    return dataclasses.replace(motion, name=spec["name"],
-                               source=f"{spec['file']} (package data): {spec['provenance']}")
+    return _load_packaged(tuple(_ELCENTRO[source].items()))
 
 
 def elcentro(source="chopra") -> GroundMotion:
