@@ -78,8 +78,6 @@ _ERR_INPUT, _ERR_STEP, _ERR_STATE, _ERR_OUTPUT, _ERR_INIT, _ERR_TOO_FAST = 1, 2,
 _DAMPER_OUTPUTS = ("force", "z", "y", "filtered_voltage", "voltage_clip_count")
 _CONTROLLER_OUTPUTS_FIXED = ("voltage", "command_force", "estimated_force", "identification_error",
                              "observer_state")
-#: SpencerBoucWenDamper's limit of RK4 sub-steps per step (its error message quotes it)
-_BW_MAX_SUBSTEPS = 20000
 
 
 class _Run(ctypes.Structure):
@@ -483,42 +481,29 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
 
 
 def _raise_error(run: PreparedRun) -> None:
-    """The direct backend's error for the failure the C loop reported."""
-    from fmus.controller import mr_controller_fmu as ctl_fmu
+    """The direct backend's error for the failure the C loop reported (its adapters' texts)."""
+    from fmus.damper import mr_damper_models as dm
 
     r = run.struct
     unit = run.units[_UNIT_NAMES.get(r.err_unit, "structure")] if r.err_unit else None
     t, value, kind = r.err_time, r.err_value, r.err_kind
     msg = r.err_msg.decode("utf-8", "replace")
-    h = run.sim.step_size_s
     if unit is None:
         raise RuntimeError(f"compiled closed loop: {msg}")
     if kind == _ERR_INPUT:
-        if unit.name == "structure":
-            names, units_ = ("ground_acceleration", "damper_force"), (" m/s2", " N")
-        elif unit.name == "damper":
-            names, units_ = ("displacement", "velocity", "voltage"), (" m", " m/s", " V")
-        else:
-            names = ctl_fmu.input_names(run.sim.n_stories)
-            units_ = ("",) * len(names)
-        j = r.err_index
-        raise unit.step_error(t, f"input {names[j]} = {value!r}{units_[j]}: must be finite "
-                                 "(step rejected, state unchanged)")
+        raise unit.input_error(t, r.err_index, value)
     if kind == _ERR_TOO_FAST:
-        nsub = r.err_value2
         try:
-            detail = (f"velocity_m_per_s = {value!r} m/s: too fast for dt_s = {h!r} s (needs {int(nsub)} "
-                      f"RK4 sub-steps > {_BW_MAX_SUBSTEPS})")
+            detail = dm.too_fast_message(value, run.sim.step_size_s, int(r.err_value2))
         except (OverflowError, ValueError) as exc:  # what int() of the sub-step count says
             detail = str(exc)
-        raise unit.step_error(t, f"step at t = {t!r} s failed: {detail}")
+        raise unit.failed_step_error(t, detail)
     if kind == _ERR_STATE:
-        raise unit.step_error(t, f"step at t = {t!r} s: inputs displacement = {value!r} m, velocity = "
-                                 f"{r.err_value2!r} m/s drive the damper state out of the finite range")
+        raise unit.state_error(t, value, r.err_value2)
     if kind == _ERR_OUTPUT:
-        raise unit.step_error(t, f"step at t = {t!r} s: the control law produced a non-finite value")
+        raise unit.output_error(t)
     if kind == _ERR_STEP:
-        raise unit.step_error(t, f"step at t = {t!r} s failed: {msg}")
+        raise unit.failed_step_error(t, msg)
     raise unit._error("fmi2ExitInitializationMode", 0.0, f"parameter check failed: {msg}", 3)
 
 
@@ -581,7 +566,7 @@ def run_batch(runs: Sequence[PreparedRun], errors: str = "raise") -> list:
 
 def run_system(sim, duration_s: float, record: Optional[Sequence[str]], decimation: int,
                progress: Optional[Callable[[int, int], None]]) -> tuple:
-    """What :meth:`CoSimulation.run` needs from this backend: (names, data, wall seconds, n_steps)."""
+    """What :meth:`CoSimulation.run` needs from this backend: (names, data, wall seconds)."""
     run = prepare(sim, duration_s, record, decimation)
     sim.last_units = list(run.units.values())
     try:
@@ -591,7 +576,7 @@ def run_system(sim, duration_s: float, record: Optional[Sequence[str]], decimati
             unit.free()
     if progress is not None:
         progress(run.n_steps, run.n_steps)
-    return run.names, data, run.wall_s, run.n_steps
+    return run.names, data, run.wall_s
 
 
 def result_of(run: PreparedRun, data: np.ndarray):

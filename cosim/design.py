@@ -12,7 +12,7 @@ structure on the same motions (and plants)::
 Lower is better; 1 is the uncontrolled structure.
 
 Every run of an evaluation goes to the compiled closed loop in one batch call
-(:func:`cosim.experiments.run_scenarios_compiled`), many evaluations in one call where given
+(:func:`cosim.experiments.run_scenarios`), many evaluations in one call where given
 together (:func:`evaluate_many`): what a design study or a Dask worker calls with a chunk of
 parameter sets. The uncontrolled runs are made once per motion and kept (:func:`references`).
 """
@@ -129,14 +129,10 @@ def _uncontrolled(base: sc.Scenario, motion: Mapping) -> tuple:
     n = s.structure.stories
     s = s.replace(damper={"enabled": False},
                   simulation={"outputs": _accel_outputs(n, False), "backend": base.simulation.backend})
-    if s.simulation.backend == "compiled":
-        (out,) = ex.run_scenarios_compiled([s])
-        if isinstance(out, Exception):
-            raise out
-        result = out[0]
-    else:
-        result, _ = ex.run_scenario(s, {})
-    return _floor_stats(result, n)
+    (out,) = ex.run_scenarios([s])
+    if isinstance(out, Exception):
+        raise out
+    return _floor_stats(out[0], n)
 
 
 def references(base: sc.Scenario, motions: Sequence) -> dict:
@@ -148,7 +144,8 @@ def evaluate_many(base: sc.Scenario, strategy: str, parameter_sets: Sequence[Map
                   motions: Sequence = TRAINING_MOTIONS) -> list:
     """One :class:`Evaluation` per parameter set (MRController.fmu names, added to the base
     scenario's ``[controller.parameters]``), all runs in one batch of the compiled loop when the
-    base scenario's backend is ``compiled`` (else one run at a time on its backend)."""
+    base scenario's backend is ``compiled`` (else one run at a time on its backend:
+    :func:`cosim.experiments.run_scenarios`)."""
     if strategy not in sc.STRATEGIES:
         raise ValueError(f"strategy = {strategy!r}: expected one of {list(sc.STRATEGIES)}")
     n = base.structure.stories
@@ -160,17 +157,8 @@ def evaluate_many(base: sc.Scenario, strategy: str, parameter_sets: Sequence[Map
                 controller={"strategy": strategy, "parameters": {**base.controller.parameters, **params}},
                 simulation={"outputs": _accel_outputs(n, True)})
             scenarios.append(sc.validate(s, f"evaluation of {strategy}"))
-    if base.simulation.backend == "compiled":
-        outcomes = ex.run_scenarios_compiled(scenarios)
-    else:
-        outcomes = []
-        for s in scenarios:
-            try:
-                outcomes.append(ex.run_scenario(s, {}))
-            except Exception as exc:  # noqa: BLE001 - a failed run scores inf, see Evaluation
-                outcomes.append(exc)
     out = []
-    it = iter(outcomes)
+    it = iter(ex.run_scenarios(scenarios))  # a failed run is handed back: it scores inf
     for params in parameter_sets:
         lower, upper = _bounds(base, params)
         per, total, error = {}, 0.0, ""

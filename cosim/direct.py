@@ -101,10 +101,23 @@ class DirectUnit:
         self.messages.append(detail)
         return FmuCallError(self.name, function, time, status, self.messages[-3:])
 
+    #: unit of each input in error messages, input order ("" for none)
+    INPUT_UNITS: tuple = ()
+
     def step_error(self, time: float, detail: str) -> FmuCallError:
         """The error of a rejected step at ``time`` (``fmi2DoStep``, status Discard), with the
         message ``detail`` logged, as this adapter's own stepper raises it."""
         return self._error("fmi2DoStep", time, detail)
+
+    def input_error(self, time: float, j: int, value: float) -> FmuCallError:
+        """The rejected step of a non-finite input ``j`` (its index in ``self._inputs``)."""
+        unit = self.INPUT_UNITS[j] if j < len(self.INPUT_UNITS) else ""
+        return self.step_error(time, f"input {self._inputs[j]} = {value!r}{' ' + unit if unit else ''}: must be "
+                                     "finite (step rejected, state unchanged)")
+
+    def failed_step_error(self, time: float, reason) -> FmuCallError:
+        """The rejected step whose physics raised ``reason``."""
+        return self.step_error(time, f"step at t = {time!r} s failed: {reason}")
 
     def _check_names(self, names: Sequence[str], causalities: Sequence[str], what: str) -> None:
         for n in names:
@@ -173,6 +186,7 @@ class DirectShearFrame(DirectUnit):
     """
 
     model = "ShearFrame"
+    INPUT_UNITS = ("m/s2", "N")
 
     def __init__(self, name: str, n_stories: int = 3, clock: Optional[list] = None):
         from fmus.structure import shear_frame_fmu as wiring
@@ -244,19 +258,16 @@ class DirectShearFrame(DirectUnit):
 
     def stepper(self) -> Callable[[float, float], None]:
         inp = self._in
-        names = self._inputs
-        units = ("m/s2", "N")
 
         def step(t, h):
             xg, f = inp
             if not (-math.inf < xg < math.inf and -math.inf < f < math.inf):
                 j = 0 if not _isfinite(xg) else 1
-                raise self._error("fmi2DoStep", t, f"input {names[j]} = {inp[j]!r} {units[j]}: must be finite "
-                                  "(step rejected, state unchanged)")
+                raise self.input_error(t, j, inp[j])
             try:
                 self.frame.step(xg, f, h)
             except Exception as exc:
-                raise self._error("fmi2DoStep", t, f"step at t = {t!r} s failed: {exc}") from exc
+                raise self.failed_step_error(t, exc) from exc
             self._dirty = True
 
         return step
@@ -274,6 +285,7 @@ class DirectMRDamper(DirectUnit):
     """
 
     model = "MRDamper"
+    INPUT_UNITS = ("m", "m/s", "V")
 
     def __init__(self, name: str, n_stories: int = 3, clock: Optional[list] = None):
         from fmus.damper import mr_damper_fmu as wiring
@@ -360,25 +372,26 @@ class DirectMRDamper(DirectUnit):
 
         return write
 
+    def state_error(self, time: float, displacement: float, velocity: float) -> FmuCallError:
+        """The rejected step whose inputs drove the damper state out of the finite range."""
+        return self.step_error(time, f"step at t = {time!r} s: inputs displacement = {displacement!r} m, "
+                                     f"velocity = {velocity!r} m/s drive the damper state out of the finite range")
+
     def stepper(self) -> Callable[[float, float], None]:
         inp = self._in
-        names = self._inputs
-        units = ("m", "m/s", "V")
 
         def step(t, h):
             x, xd, v = inp
             if not (-math.inf < x < math.inf and -math.inf < xd < math.inf and -math.inf < v < math.inf):
                 j = next(i for i in range(3) if not _isfinite(inp[i]))
-                raise self._error("fmi2DoStep", t, f"input {names[j]} = {inp[j]!r} {units[j]}: must be finite "
-                                  "(step rejected, state unchanged)")
+                raise self.input_error(t, j, inp[j])
             damper = self.damper
             try:
                 damper.step(x, xd, v, h)
             except Exception as exc:
-                raise self._error("fmi2DoStep", t, f"step at t = {t!r} s failed: {exc}") from exc
+                raise self.failed_step_error(t, exc) from exc
             if not (-math.inf < damper.z_m < math.inf and -math.inf < damper.y_m < math.inf):
-                raise self._error("fmi2DoStep", t, f"step at t = {t!r} s: inputs displacement = {x!r} m, "
-                                  f"velocity = {xd!r} m/s drive the damper state out of the finite range")
+                raise self.state_error(t, x, xd)
             self._dirty = True
 
         return step
@@ -503,16 +516,18 @@ class DirectMRController(DirectUnit):
 
         return write
 
+    def output_error(self, time: float) -> FmuCallError:
+        """The rejected step in which the law produced a non-finite voltage."""
+        return self.step_error(time, f"step at t = {time!r} s: the control law produced a non-finite value")
+
     def stepper(self) -> Callable[[float, float], None]:
         inp = self._in
-        names = self._inputs
         law = self._law_mod
 
         def step(t, h):
             for j, x in enumerate(inp):
                 if not -math.inf < x < math.inf:
-                    raise self._error("fmi2DoStep", t, f"input {names[j]} = {x!r}: must be finite "
-                                      "(step rejected, state unchanged)")
+                    raise self.input_error(t, j, x)
             if h != self._checked_h:
                 try:
                     law.validate_step_size(self.law.config, h)
@@ -522,10 +537,9 @@ class DirectMRController(DirectUnit):
             try:
                 v = self.law.step(inp[0], inp[1], inp[2], inp[3], inp[4], inp[5], inp[6:], h)
             except Exception as exc:
-                raise self._error("fmi2DoStep", t, f"step at t = {t!r} s failed: {exc}") from exc
+                raise self.failed_step_error(t, exc) from exc
             if not -math.inf < v < math.inf:
-                raise self._error("fmi2DoStep", t, f"step at t = {t!r} s: the control law produced a "
-                                  "non-finite value")
+                raise self.output_error(t)
             self._voltage = v
             self._diag_stale = True
 

@@ -475,23 +475,29 @@ def _row_results(runs: dict) -> dict:
 
 
 def run_samples(spec: EnsembleSpec, sample_ids: Sequence[int], fmu_paths: dict) -> list:
-    """The rows of several samples (as :func:`run_sample` writes them). On the compiled
-    backend every run of every sample goes to the compiled loop in one batch call
-    (:func:`cosim.experiments.run_scenarios_compiled`); the rows are the same, bit for bit, as
-    one :func:`run_sample` call each."""
-    if spec.resolved_backend() != "compiled":
-        return [run_sample(spec, i, fmu_paths) for i in sample_ids]
+    """The rows of several samples: every strategy of the spec on each sample.
+
+    Row: ``{"sample", "seed": [seed, id], "motion", "parameters", "results": {strategy: {summary
+    keys..., "criteria": {J1..}}}, "wall_time_s"}``; a run that fails (an FMU rejecting a step,
+    a diverging plant) gives ``"error": message`` (the first failed strategy's) instead of
+    ``"results"``: a deterministic failure is recorded once, not retried for ever. All runs go
+    through :func:`cosim.experiments.run_scenarios`: on the compiled backend every run of every
+    sample in one batch call of the compiled loop, on the others one after another; a sample's
+    row does not depend on which samples it was run with. ``wall_time_s``: the call's wall time
+    shared out over its samples.
+    """
     t0 = time.perf_counter()
+    backend = spec.resolved_backend()
     rows, jobs = [], []
     for i in sample_ids:
         row = _row_start(spec, i)
         rows.append(row)
         try:
-            jobs.append((row, sample_scenarios(spec, i, "compiled")))
-        except Exception as exc:  # noqa: BLE001 - recorded in the row, as in run_sample
+            jobs.append((row, sample_scenarios(spec, i, backend)))
+        except Exception as exc:  # noqa: BLE001 - recorded in the row, see the docstring
             row["error"] = f"{type(exc).__name__}: {exc}"
     flat = [s for _, scen in jobs for s in scen.values()]
-    outcomes = iter(ex.run_scenarios_compiled(flat))
+    outcomes = iter(ex.run_scenarios(flat, fmu_paths))
     for row, scen in jobs:
         got = {key: next(outcomes) for key in scen}
         failed = next((v for v in got.values() if isinstance(v, Exception)), None)
@@ -500,7 +506,7 @@ def run_samples(spec: EnsembleSpec, sample_ids: Sequence[int], fmu_paths: dict) 
             continue
         try:
             row["results"] = _row_results({key: resp for key, (_, resp) in got.items()})
-        except Exception as exc:  # noqa: BLE001 - recorded in the row, as in run_sample
+        except Exception as exc:  # noqa: BLE001 - recorded in the row, see the docstring
             row["error"] = f"{type(exc).__name__}: {exc}"
     wall = (time.perf_counter() - t0) / max(len(rows), 1)
     for row in rows:
@@ -509,22 +515,8 @@ def run_samples(spec: EnsembleSpec, sample_ids: Sequence[int], fmu_paths: dict) 
 
 
 def run_sample(spec: EnsembleSpec, sample_id: int, fmu_paths: dict) -> dict:
-    """Run every strategy of the spec on sample ``sample_id``; the row written to the results.
-
-    ``{"sample", "seed": [seed, id], "motion", "parameters", "results": {strategy: {summary
-    keys..., "criteria": {J1..}}}, "wall_time_s"}``; a run that fails (an FMU rejecting a step,
-    a diverging plant) gives ``"error": message`` instead of ``"results"``: a deterministic
-    failure is recorded once, not retried for ever.
-    """
-    t0 = time.perf_counter()
-    row = _row_start(spec, sample_id)
-    try:
-        runs = {key: ex.run_scenario(s, fmu_paths)[1] for key, s in sample_scenarios(spec, sample_id).items()}
-        row["results"] = _row_results(runs)
-    except Exception as exc:  # noqa: BLE001 - recorded in the row, see the docstring
-        row["error"] = f"{type(exc).__name__}: {exc}"
-    row["wall_time_s"] = time.perf_counter() - t0
-    return row
+    """The row of one sample (:func:`run_samples`)."""
+    return run_samples(spec, [sample_id], fmu_paths)[0]
 
 
 def run_serial(spec: EnsembleSpec, sample_ids: Iterable[int], fmu_paths: dict) -> Iterable[dict]:
@@ -645,7 +637,9 @@ def read_results(path: Path, repair: bool = False) -> tuple[dict | None, dict]:
     return read_jsonl(path, lambda row: row["sample"], repair)
 
 
-def _append(fh, obj) -> None:
+def append_jsonl(fh, obj) -> None:
+    """Append one JSON line to an open results file and make it durable (flush + fsync): what
+    :func:`read_jsonl` reads back after a crash."""
     fh.write(json.dumps(obj, separators=(",", ":"), default=ex._jsonable) + "\n")
     fh.flush()
     os.fsync(fh.fileno())
@@ -726,13 +720,13 @@ def run_ensemble(spec: EnsembleSpec, out_dir, *, scheduler: str | None = None, w
         new = 0
         with open(path, "a", encoding="utf-8") as fh:
             if header is None:
-                _append(fh, {"kind": "mr-cosim ensemble", "spec_hash": spec_hash, "spec": spec.to_dict(),
+                append_jsonl(fh, {"kind": "mr-cosim ensemble", "spec_hash": spec_hash, "spec": spec.to_dict(),
                              "backend": backend, "versions": package_versions()})
             for fut in as_completed(futures):
                 for row in fut.result():
                     if row["sample"] in rows:  # cannot happen with one writer; never write a sample twice
                         continue
-                    _append(fh, row)
+                    append_jsonl(fh, row)
                     rows[row["sample"]] = row
                     new += 1
                     if progress:

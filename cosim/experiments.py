@@ -121,23 +121,22 @@ def run_scenario(s: sc.Scenario, fmu_paths: dict, progress: Optional[Callable] =
     return _with_response(result, s)
 
 
-def run_scenarios_compiled(scenarios) -> list:
-    """Run many scenarios of backend ``compiled`` in one call of the compiled loop
-    (:func:`cosim.compiled.run_batch`); for each, ``(CoSimResult, Response or None)`` or the
-    exception its run raised (the others still run). Scenarios with different numbers of
-    stories go in one call per number."""
+def run_scenarios(scenarios, fmu_paths: Optional[dict] = None) -> list:
+    """Run many scenarios; for each, ``(CoSimResult, Response or None)`` or the exception its
+    run raised (the others still run). Those of backend ``compiled`` go to the compiled loop in
+    one call (:func:`cosim.compiled.run_batch`; one call per number of stories); the others run
+    one after another on their backend (``fmu_paths``: the FMUs of the ``fmu`` backend)."""
     from . import compiled
 
     prepared, out = {}, [None] * len(scenarios)
     for i, s in enumerate(scenarios):
-        if s.simulation.backend != "compiled":
-            raise ValueError(f"scenario {s.name!r}: backend {s.simulation.backend!r}, not 'compiled'")
         try:
-            sim, duration = simulation(s, {})
-            if sim.backend != "compiled":  # no C compiler: the master fell back to direct
-                out[i] = run_scenario(s, {})
+            sim, duration = simulation(s, fmu_paths or {})
+            record = list(s.simulation.outputs) or None
+            if sim.backend != "compiled":  # another backend, or no C compiler (the master fell back)
+                out[i] = _with_response(sim.run(duration, record=record, decimation=s.simulation.decimation), s)
                 continue
-            run = compiled.prepare(sim, duration, list(s.simulation.outputs) or None, s.simulation.decimation)
+            run = compiled.prepare(sim, duration, record, s.simulation.decimation)
         except Exception as exc:  # noqa: BLE001 - handed back, see the docstring
             out[i] = exc
             continue

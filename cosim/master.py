@@ -990,17 +990,17 @@ class CoSimulation:
             raise ValueError(f"decimation = {decimation!r}: must be an integer >= 1")
         h = self.step_size_s
         n_steps = _count_steps(duration_s, h)
+        started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+        t_total = _time.perf_counter()
+        if self.backend == "compiled":  # samples its ground motion itself (compiled.prepare)
+            from . import compiled
+
+            names, data, wall = compiled.run_system(self, duration_s, record, decimation, progress)
+            return self._result(names, data, n_steps, decimation, started, wall, _time.perf_counter() - t_total, {})
         ground = self._ground_samples(n_steps)
         self._noise = self._noise_samples(n_steps)
         clock = [0.0]
-        started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
         units = OrderedDict()
-        t_total = _time.perf_counter()
-        if self.backend == "compiled":
-            from . import compiled
-
-            names, data, wall, _ = compiled.run_system(self, duration_s, record, decimation, progress)
-            return self._result(names, data, n_steps, decimation, started, wall, _time.perf_counter() - t_total, {})
         try:
             units = self._make_units(clock)
             self._check_ports(units)

@@ -80,7 +80,6 @@ import dataclasses
 import hashlib
 import json
 import math
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -90,6 +89,7 @@ import numpy as np
 
 from . import design
 from . import scenario as sc
+from .ensemble import append_jsonl, read_jsonl
 
 __all__ = ["StudyError", "Dimension", "StudySpec", "load_study", "study_from_dict", "shipped_studies",
            "optimize", "run_study", "PENALTY", "EVALUATIONS_FILE"]
@@ -442,8 +442,6 @@ def _key(strategy: str, phase: str, x) -> str:
 def _read(path: Path) -> tuple:
     """(header or None, {key: row}) of the evaluations file; a last line cut short by a crash
     is ignored and cut off."""
-    from .ensemble import read_jsonl
-
     return read_jsonl(path, lambda obj: _key(obj["strategy"], obj["phase"], obj["x"]), repair=True)
 
 
@@ -460,10 +458,7 @@ class _Evaluator:
     def run(self, strategy: str, phase: str, points: list) -> list:
         """Rows (dicts with "score") of ``points`` (optimizer coordinates, or None: defaults)."""
         keys = [_key(strategy, phase, x) for x in points]
-        todo = []
-        for k, x in zip(keys, points):
-            if k not in self.rows and k not in dict(todo):
-                todo.append((k, x))
+        todo = list({k: x for k, x in zip(keys, points) if k not in self.rows}.items())  # each new key once
         if todo:
             motions = self.spec.motions(phase)
             sets = [parameters_of(self.spec, strategy, x) for _, x in todo]
@@ -481,9 +476,7 @@ class _Evaluator:
                 row = {"strategy": strategy, "phase": phase, "x": None if x is None else [float(u) for u in x],
                        "parameters": params, "score": score_of(self.spec, design.Evaluation(**ev), strategy),
                        "motions": ev["motions"], "error": ev["error"]}
-                self.fh.write(json.dumps(row, separators=(",", ":")) + "\n")
-                self.fh.flush()
-                os.fsync(self.fh.fileno())
+                append_jsonl(self.fh, row)
                 self.rows[k] = row
                 if self.progress:
                     self.progress(1)
@@ -562,9 +555,8 @@ def run_study(spec: StudySpec, out_dir, *, scheduler: Optional[str] = None, work
             if header is None:
                 from .master import package_versions
 
-                fh.write(json.dumps({"kind": "mr-cosim tune", "spec_hash": spec_hash, "spec": spec.to_dict(),
-                                     "versions": package_versions()}, default=list) + "\n")
-                fh.flush()
+                append_jsonl(fh, {"kind": "mr-cosim tune", "spec_hash": spec_hash, "spec": spec.to_dict(),
+                                  "versions": package_versions()})
             ev = _Evaluator(spec, fh, rows, client, n_workers, tick, on_row)
             t0 = time.perf_counter()
             for strategy in spec.strategies:

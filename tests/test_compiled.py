@@ -142,7 +142,7 @@ def test_plain_c_products_meet_the_issue_tolerances(strategy, preset, stories):
 def test_batch_equals_single_runs_and_hands_back_failures():
     good = [scenario(st, duration=1.0).replace(simulation={"backend": "compiled"}) for st in STRATEGIES]
     bad = good[1].replace(ground_motion={"amplitude_scale": 1e9})  # drives the Bouc-Wen damper too fast
-    out = experiments.run_scenarios_compiled(good[:2] + [bad] + good[2:])
+    out = experiments.run_scenarios(good[:2] + [bad] + good[2:])
     assert isinstance(out[2], FmuCallError)
     for s, got in zip(good, out[:2] + out[3:]):
         single, _ = experiments.run_scenario(s, {})

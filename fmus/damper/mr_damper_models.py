@@ -58,6 +58,7 @@ __all__ = [
     "clip_voltage",
     "spencer_state_derivative",
     "VELOCITY_HOLDS",
+    "too_fast_message",
     "spencer_force",
     "LuGreDamper",
     "SpencerBoucWenDamper",
@@ -624,6 +625,13 @@ _RK4_H_LAMBDA = 1.5
 #: Upper limit of sub-steps per step; beyond it the inputs are unphysical for this device.
 _RK4_MAX_SUBSTEPS = 20000
 
+def too_fast_message(velocity_m_per_s: float, dt_s: float, substeps: int) -> str:
+    """Why :meth:`SpencerBoucWenDamper.step` refuses a step needing ``substeps`` RK4 sub-steps
+    (more than ``_RK4_MAX_SUBSTEPS``); also the compiled closed loop's message."""
+    return (f"velocity_m_per_s = {velocity_m_per_s!r} m/s: too fast for dt_s = {dt_s!r} s (needs {substeps} "
+            f"RK4 sub-steps > {_RK4_MAX_SUBSTEPS})")
+
+
 #: Velocity hold inside one step of :class:`SpencerBoucWenDamper`.
 VELOCITY_HOLDS = ("linear", "constant")
 
@@ -797,9 +805,7 @@ class SpencerBoucWenDamper:
             lam = (A * al + k0) / cs + n * (gam + abs(beta)) * az_hi ** (n - 1.0) * d
         nsub = int(h * lam * (1.0 / _RK4_H_LAMBDA)) + 1
         if nsub > _RK4_MAX_SUBSTEPS:
-            raise ValueError(
-                f"velocity_m_per_s = {xd!r} m/s: too fast for dt_s = {h!r} s (needs {nsub} "
-                f"RK4 sub-steps > {_RK4_MAX_SUBSTEPS})")
+            raise ValueError(too_fast_message(xd, h, nsub))
         self.last_substeps = nsub
 
         # --- RK4 on (y, z) with the exact u(tau) and the held x(tau), x'(tau) at stage times
