@@ -10,7 +10,8 @@ first imports and FMU loads, paid once per worker, as the plain loop's process h
 too); the timed Dask runs include connecting, sending the FMUs, and writing the results file
 with fsync per row. The cluster's start-up and warm-up are printed apart. Per-sample overhead
 = (1-worker time - loop time) / samples.
-Target: 2 workers >= 1.8x the samples per second of 1 worker.
+Target: 2 workers >= 1.8x the samples per second of 1 worker. The spec runs on the FMU backend
+whatever its ``backend`` says (the compiled one: benchmarks/bench_compiled.py).
 """
 
 from __future__ import annotations
@@ -36,7 +37,9 @@ def main(argv=None) -> int:
     import dataclasses
 
     spec = ensemble.load_spec(args.spec)
-    spec = dataclasses.replace(spec, samples=args.samples, duration_s=args.duration)
+    # the FMU path on Dask (what this benchmark measures; the compiled backend, now the default
+    # where a C compiler is found, is measured by benchmarks/bench_compiled.py)
+    spec = dataclasses.replace(spec, samples=args.samples, duration_s=args.duration, backend="fmu")
     n = spec.samples
     with tempfile.TemporaryDirectory(prefix="bench_ensemble_") as tmp:
         tmp = Path(tmp)
