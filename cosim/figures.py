@@ -10,7 +10,9 @@ dicts), writes it as a PNG and returns its path:
 * :func:`parameter_convergence`: the paper's Fig. 4, each adaptive estimate normalised by its
   true (or initial) value over time;
 * :func:`force_velocity_loops`: the paper's Fig. 3, measured force-velocity loops beside the
-  loops predicted by the identified model.
+  loops predicted by the identified model;
+* :func:`identification_loops`: ``mr-cosim identify``, measured against predicted force over
+  the fit window and the held-out window (force-velocity, force-displacement, force-time detail).
 
 Why no pyplot: the figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas
 (:class:`~matplotlib.backends.backend_agg.FigureCanvasAgg`) directly, the way matplotlib
@@ -46,6 +48,8 @@ __all__ = [
     "time_histories",
     "parameter_convergence",
     "force_velocity_loops",
+    "IDENTIFICATION_SIZE_IN",
+    "identification_loops",
 ]
 
 DPI = 100
@@ -417,6 +421,72 @@ def force_velocity_loops(loops, path, title: str, predicted=None, *, figsize=Non
         ax.axvline(0.0, color="black", linewidth=0.5)
         ax.grid(alpha=0.4)
     axes[0].set_ylabel("damper force [N]")
+    if title:
+        fig.suptitle(title)
+    _outside_legend(fig)
+    return _save(fig, path)
+
+
+IDENTIFICATION_SIZE_IN = (13.0, 7.5)
+"""Default size of :func:`identification_loops` [in] (two rows of three panels)."""
+
+
+def identification_loops(time_s, displacement_m, velocity_m_per_s, measured_N, predicted_N, n_fit: int,
+                         path, title: str, *, detail_s: float = 0.5, figsize=None, dpi=DPI) -> Path:
+    """Measured against predicted damper force, fit window (top row) and held-out window (bottom).
+
+    Columns: force-velocity loops, force-displacement loops, and the force over a detail of
+    ``detail_s`` seconds from the middle of the window.
+
+    Parameters
+    ----------
+    time_s, displacement_m, velocity_m_per_s, measured_N, predicted_N : array_like
+        The record and the model's force (with its offset), one value per sample.
+    n_fit : int
+        Samples of the fit window (the first ``n_fit``); the rest is the held-out window.
+    path, title
+        The PNG to write (``.png``) and the figure title.
+    detail_s : float
+        Length of the force-time detail [s].
+    figsize, dpi
+        Size [in] (default :data:`IDENTIFICATION_SIZE_IN`) and resolution.
+
+    Returns
+    -------
+    Path
+    """
+    path = _check_path(path)
+    t = _array("time_s", time_s, 1)
+    n = t.shape[0]
+    x = _array("displacement_m", displacement_m, 1, n)
+    v = _array("velocity_m_per_s", velocity_m_per_s, 1, n)
+    fm = _array("measured_N", measured_N, 1, n)
+    fp = _array("predicted_N", predicted_N, 1, n)
+    if isinstance(n_fit, bool) or not isinstance(n_fit, numbers.Integral) or not 0 < n_fit < n:
+        raise ValueError(f"n_fit = {n_fit!r}: must be an integer with 0 < n_fit < {n}")
+    fig = _new_figure(figsize or IDENTIFICATION_SIZE_IN, dpi)
+    axes = fig.subplots(2, 3, squeeze=False)
+    for row, (name, sl) in enumerate((("fit window", slice(0, n_fit)), ("held out", slice(n_fit, n)))):
+        tw = t[sl]
+        for col, (xs, xlabel, scale) in enumerate(((v, "piston velocity [m/s]", 1.0),
+                                                   (x, "piston displacement [mm]", 1e3))):
+            ax = axes[row][col]
+            ax.plot(xs[sl] * scale, fm[sl], color="0.55", linewidth=1.2, label="measured")
+            ax.plot(xs[sl] * scale, fp[sl], color="tab:red", linewidth=0.3, alpha=0.9, label="model")
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel("force [N]")
+            ax.grid(alpha=0.4)
+            ax.set_title(f"{name}: force-{'velocity' if col == 0 else 'displacement'}", loc="left",
+                         fontsize="medium")
+        mid = 0.5 * (tw[0] + tw[-1])
+        sel = (tw >= mid - 0.5 * detail_s) & (tw <= mid + 0.5 * detail_s)
+        ax = axes[row][2]
+        ax.plot(tw[sel], fm[sl][sel], color="0.55", linewidth=1.6, label="measured")
+        ax.plot(tw[sel], fp[sl][sel], color="tab:red", linewidth=0.8, linestyle="--", label="model")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("force [N]")
+        ax.grid(alpha=0.4)
+        ax.set_title(f"{name}: force, {detail_s:g} s detail", loc="left", fontsize="medium")
     if title:
         fig.suptitle(title)
     _outside_legend(fig)

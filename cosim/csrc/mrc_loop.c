@@ -90,8 +90,11 @@ static void lugre_step(damper_t *d, double xd, double v, double h) {
     }
 }
 
-/* SpencerBoucWenDamper.step: 0, or MRC_ERR_TOO_FAST with *nsub_out the sub-steps needed */
-static int bw_step(damper_t *d, double x0, double xd, double v, double h, double *nsub_out) {
+/* SpencerBoucWenDamper.step: 0, or MRC_ERR_TOO_FAST with *nsub_out the sub-steps needed.
+ * nsub_given > 0: that many RK4 sub-steps instead of the rule's (mrc_damper_series, for smooth
+ * finite differences); *nsub_used (if not NULL): the sub-steps taken */
+static int bw_step(damper_t *d, double x0, double xd, double v, double h, double *nsub_out,
+                   long nsub_given, long *nsub_used) {
     const double *p = d->p;
     const double c0a = p[0], c0b = p[1], k0 = p[2], c1a = p[3], c1b = p[4];
     const double aa = p[7], ab = p[8], gam = p[9], beta = p[10], A = p[11], nexp = p[12],
@@ -127,16 +130,21 @@ static int bw_step(damper_t *d, double x0, double xd, double v, double h, double
     if (az_hi > d->zbound) az_hi = az > d->zbound ? az : d->zbound;
     if (n_is_2) lam = (A * al + k0) / cs + 2.0 * (gam + fabs(beta)) * az_hi * dd0;
     else lam = (A * al + k0) / cs + nexp * (gam + fabs(beta)) * pow(az_hi, nexp - 1.0) * dd0;
-    nsub_f = h * lam * (1.0 / BW_H_LAMBDA);
-    if (!(nsub_f < (double)BW_MAX_SUBSTEPS)) {  /* also NaN and inf */
-        *nsub_out = isfinite(nsub_f) ? floor(nsub_f) + 1.0 : nsub_f;
-        return MRC_ERR_TOO_FAST;
+    if (nsub_given > 0) {
+        nsub = nsub_given;
+    } else {
+        nsub_f = h * lam * (1.0 / BW_H_LAMBDA);
+        if (!(nsub_f < (double)BW_MAX_SUBSTEPS)) {  /* also NaN and inf */
+            *nsub_out = isfinite(nsub_f) ? floor(nsub_f) + 1.0 : nsub_f;
+            return MRC_ERR_TOO_FAST;
+        }
+        nsub = (long)nsub_f + 1;
+        if (nsub > BW_MAX_SUBSTEPS) {
+            *nsub_out = (double)nsub;
+            return MRC_ERR_TOO_FAST;
+        }
     }
-    nsub = (long)nsub_f + 1;
-    if (nsub > BW_MAX_SUBSTEPS) {
-        *nsub_out = (double)nsub;
-        return MRC_ERR_TOO_FAST;
-    }
+    if (nsub_used) *nsub_used = nsub;
     /* RK4 on (y, z) with the exact u(tau) and the held x(tau), x'(tau) at stage times */
     hs = h / (double)nsub;
     hs2 = 0.5 * hs;
@@ -265,7 +273,7 @@ static int damper_step(loop_t *L, double t, double x, double xd, double v) {
     if (!isfinite(v)) return fail_at(L->r, MRC_UNIT_DAMPER, MRC_ERR_INPUT, 2, t, v);
     if (d->model == MRC_LOOP_LUGRE) {
         lugre_step(d, xd, v, L->r->h);
-    } else if (bw_step(d, x, xd, v, L->r->h, &nsub)) {
+    } else if (bw_step(d, x, xd, v, L->r->h, &nsub, 0, NULL)) {
         L->r->err_value2 = nsub;
         return fail_at(L->r, MRC_UNIT_DAMPER, MRC_ERR_TOO_FAST, 1, t, xd);
     }
@@ -490,4 +498,50 @@ long mrc_run_batch(mrc_run *runs, long count) {
     for (i = 0; i < count; i++)
         if (mrc_run_one(&runs[i])) failed++;
     return failed;
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* one damper over a sampled record (cosim/identify.py)                                      */
+/* ---------------------------------------------------------------------------------------- */
+long mrc_damper_series(int model, const double *p, double vmax, double zbound, int linear_hold, long n,
+                       const double *dt, const double *x, const double *xd, const double *v, double *f,
+                       long *nsub, int nsub_mode, int *err_kind) {
+    damper_t d;
+    long k;
+    double needed = 0.0;
+    memset(&d, 0, sizeof d);
+    d.model = model;
+    d.p = p;
+    d.vmax = vmax;
+    d.zmax = 1.0 / p[5];
+    d.zbound = zbound;
+    d.linear_hold = linear_hold;
+    *err_kind = MRC_ERR_NONE;
+    for (k = 0; k < n; k++) {
+        if (!(isfinite(x[k]) && isfinite(xd[k]) && isfinite(v[k]))) {
+            *err_kind = MRC_ERR_INPUT;
+            return k + 1;
+        }
+        f[k] = damper_force(&d, x[k], xd[k], v[k]);
+        if (k == n - 1) break;
+        if (!(dt[k] > 0.0)) {
+            *err_kind = MRC_ERR_STEP;
+            return k + 1;
+        }
+        if (model == MRC_LOOP_LUGRE) {
+            lugre_step(&d, xd[k], v[k], dt[k]);
+        } else {
+            long given = (nsub && nsub_mode == 1) ? nsub[k] : 0;
+            long *used = (nsub && nsub_mode == 0) ? nsub + k : NULL;
+            if (bw_step(&d, x[k], xd[k], v[k], dt[k], &needed, given, used)) {
+                *err_kind = MRC_ERR_TOO_FAST;
+                return k + 1;
+            }
+        }
+        if (!(isfinite(d.z) && isfinite(d.y) && isfinite(d.u))) {
+            *err_kind = MRC_ERR_STATE;
+            return k + 1;
+        }
+    }
+    return 0;
 }

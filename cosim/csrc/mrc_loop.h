@@ -85,6 +85,16 @@ typedef struct {
 int mrc_run_one(mrc_run *run);
 /* Run count closed loops one after another; the number that failed. */
 long mrc_run_batch(mrc_run *runs, long count);
+/* One damper (model, damper_p of mrc_run, v_max, bw_zbound, bw_linear_hold) over a sampled record of n
+ * samples: at each sample k the force f[k] at the state of t_k for the inputs x[k], xd[k], v[k] (the
+ * damper's force_N), then (k < n - 1) the damper's step over dt[k] with those inputs held: what MRDamper
+ * does at a communication step of length dt[k]. nsub: NULL, or n - 1 Bouc-Wen sub-step counts, written
+ * (nsub_mode 0: the rule's) or used instead of the rule (nsub_mode 1, each >= 1). Returns 0, or the
+ * 1-based sample at which it stopped, with *err_kind MRC_ERR_INPUT (non-finite input), MRC_ERR_STEP
+ * (dt <= 0), MRC_ERR_TOO_FAST or MRC_ERR_STATE (a non-finite state). */
+long mrc_damper_series(int model, const double *p, double vmax, double zbound, int linear_hold, long n,
+                       const double *dt, const double *x, const double *xd, const double *v, double *f,
+                       long *nsub, int nsub_mode, int *err_kind);
 /* sizeof(mrc_run), for the binding's layout check. */
 size_t mrc_run_size(void);
 /* y = A x through the run's product (gemv, or the plain loop with gemv NULL): for tests. */
