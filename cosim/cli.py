@@ -240,6 +240,40 @@ def cmd_tune(args) -> int:
     return 0
 
 
+def cmd_identify(args) -> int:
+    from . import identify
+
+    out = Path(args.out) if args.out else DEFAULT_RESULTS / f"identify_{Path(args.data).stem}"
+    # every check (file, columns, cells, times, window, voltage) and the fit run before anything is written
+    report = identify.identify(args.data, args.model, train_until=args.train_until, columns=args.columns,
+                               log=print)
+    fit = report["fit"]["scores"]
+    print(f"{args.model} fit: force NRMSE {fit['fit']['nrmse']:.4f} on the fit window, "
+          f"{fit['held_out']['nrmse']:.4f} held out (peak force error {100 * fit['held_out']['peak_force_error']:+.1f} %, "
+          f"largest error {fit['held_out']['max_abs_error_N']:.4g} N); offset {report['fit']['force_offset_N']:.4g} N")
+    for name, value in report["fit"]["parameters"].items():
+        print(f"  {name} = {value:.6g}")
+    if report["fit"]["at_fit_bounds"]:
+        print(f"  at a fit bound (not determined by the data): {', '.join(report['fit']['at_fit_bounds'])}")
+    paper = report["paper_route"]
+    held = paper["scores"]["held_out"]["nrmse"] if paper["scores"] else float("nan")
+    print("paper's route (adaptive identification, eqs 4-6, offline over the fit window): ends at "
+          + ", ".join(f"{k} {v:.4g}" for k, v in paper["end_estimates"].items())
+          + f" (sigma_1 fixed {paper['sigma_1_fixed']:.4g}); held-out force NRMSE {held:.4f}")
+    print(f"identified in {report['wall_time_s']:.1f} s")
+    for f in identify.write_outputs(report, out):
+        print(f"wrote {f}")
+    return 0
+
+
+def _train_until(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--train-until {text!r}: must be a time in seconds") from None
+    return value
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mr-cosim",
@@ -317,6 +351,20 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="address of a running Dask scheduler (default: a local cluster)")
     p.add_argument("--workers", type=int, help="workers of the local cluster (default: one per core; 1: in-process)")
     p.set_defaults(func=cmd_tune)
+
+    p = sub.add_parser("identify", help="identify a damper (LuGre or Bouc-Wen) from measured data (CSV); write "
+                                        "its parameters, a scenario damper section and the controller's initial "
+                                        "estimates (docs/identify.md)")
+    p.add_argument("data", help="CSV file with a header row: time, displacement, (velocity), voltage, force")
+    p.add_argument("--model", required=True, choices=("lugre", "bouc-wen"), help="the damper model to fit")
+    p.add_argument("--out", help="output folder (default: results/identify_<data file name>)")
+    p.add_argument("--train-until", type=_train_until, metavar="T",
+                   help="fit on t < T [s, the file's time axis], score the rest (default: the first 70 %%)")
+    p.add_argument("--columns", metavar="MAP",
+                   help="signal=column[:unit],...: time=t,displacement=D:cm,velocity=V:cm/s,voltage=Y:V,force=F:N "
+                        "(units m, cm, mm; m/s, cm/s, mm/s; V; N, kN; time s or ms; no velocity: derived from the "
+                        "displacement). Default: columns named time, displacement, velocity, voltage, force in SI")
+    p.set_defaults(func=cmd_identify)
     return parser
 
 

@@ -923,7 +923,7 @@ def identify(data_path, model: str, train_until: Optional[float] = None, columns
 
     if model not in MODELS:
         raise IdentifyError(f"--model {model!r}: expected one of {', '.join(MODELS)}")
-    cmap = parse_column_map(columns)
+    cmap = parse_column_map(columns, origin=f"{data_path} (--columns)")
     rec = read_record(data_path, cmap if columns is not None else None)
     t = rec.time_s
     if train_until is None:

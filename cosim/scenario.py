@@ -28,11 +28,16 @@ Example (all keys, with their defaults)::
     enabled = true              # false: the uncontrolled structure (no damper, no controller)
     preset = "spencer1997"      # "spencer1997" (Bouc-Wen), "lugre_fit_spencer" or "seed" (LuGre)
     v_max_V = 2.25
+    parameters_file = ""        # a TOML file with a [damper] section (e.g. the damper.toml of
+                                # mr-cosim identify), relative to the scenario file: its keys are
+                                # taken first, this section's keys override them
     [damper.parameters]         # optional overrides, MRDamper.fmu names: "boucwen.c0a" = 2100.0
 
     [controller]
     strategy = "adaptive"       # "passive", "adaptive", "clipped-optimal"
     passive_voltage_V = 1.0
+    parameters_file = ""        # a TOML file with a [controller] section (e.g. controller_initial.toml
+                                # of mr-cosim identify), as for [damper]
     [controller.parameters]     # optional overrides, MRController.fmu names: "reference.zeta" = 0.5
 
     [ground_motion]
@@ -105,6 +110,7 @@ class Damper:
     preset: str = "spencer1997"
     v_max_V: float = 2.25
     parameters: dict = field(default_factory=dict)
+    parameters_file: str = ""
 
 
 @dataclass(frozen=True)
@@ -112,6 +118,7 @@ class Controller:
     strategy: str = "adaptive"
     passive_voltage_V: float = 1.0
     parameters: dict = field(default_factory=dict)
+    parameters_file: str = ""
 
 
 @dataclass(frozen=True)
@@ -314,6 +321,45 @@ def load(path) -> Scenario:
     return from_dict(data, origin=str(path), name=path.stem, base_dir=str(path.parent))
 
 
+def _with_parameters_file(where: str, key: str, table, base_dir: str):
+    """The ``[damper]`` or ``[controller]`` table with its ``parameters_file`` merged in: the file's
+    ``[key]`` section first, the scenario's own keys over it (``parameters`` merged name by name)."""
+    if not isinstance(table, dict) or not table.get("parameters_file"):
+        return table
+    ref = table["parameters_file"]
+    if not isinstance(ref, str):
+        raise _fail(where, "parameters_file", ref, "expected a string (a path relative to the scenario file)")
+    path = Path(base_dir) / ref
+    if not path.is_file():
+        raise _fail(where, "parameters_file", ref, f"no such file ({path})")
+    _, data = read_spec_file(path, {}, ScenarioError, "parameters file")
+    file_where = f"{path} [{key}]"
+    section = data.get(key)
+    if not isinstance(section, dict):
+        raise ScenarioError(f"{path}: no [{key}] section (a parameters file for [{key}] holds one, as "
+                            f"mr-cosim identify writes it)")
+    other = sorted(k for k in data if k != key)
+    if other:
+        raise ScenarioError(f"{path}: unexpected section(s) {other}; a parameters file for [{key}] holds [{key}] only")
+    if "parameters_file" in section:
+        raise ScenarioError(f"{file_where}: parameters_file: a parameters file cannot name another one")
+    _section(file_where, _SECTIONS[key], section)  # the file's own keys, types named in the file
+    merged = {**section, **table}
+    merged["parameters"] = {**section.get("parameters", {}), **table.get("parameters", {})}
+    if key == "damper":
+        from fmus.damper import mr_damper_models as dm
+
+        preset = merged.get("preset", Damper.preset)
+        if preset in dm.PRESETS:
+            prefix = "lugre." if dm.params_kind(dm.PRESETS[preset]) == "lugre" else "boucwen."
+            wrong = sorted(n for n in merged["parameters"] if not n.startswith(prefix))
+            if wrong:
+                raise ScenarioError(f"{where}: preset {preset!r} (from {'the scenario' if 'preset' in table else path}) "
+                                    f"selects the {prefix[:-1]} model, but parameters {wrong} (with those of {path}) "
+                                    f"belong to another model")
+    return merged
+
+
 def from_dict(data: dict, origin: str = "scenario", name: str = "scenario", base_dir: str = ".") -> Scenario:
     sections = {}
     for key, value in data.items():
@@ -324,6 +370,8 @@ def from_dict(data: dict, origin: str = "scenario", name: str = "scenario", base
             continue
         if key not in _SECTIONS:
             raise ScenarioError(f"{origin}: unknown section [{key}]; expected one of {sorted(_SECTIONS)} or 'name'")
+        if key in ("damper", "controller"):
+            value = _with_parameters_file(f"{origin} [{key}]", key, value, base_dir)
         sections[key] = _section(f"{origin} [{key}]", _SECTIONS[key], value)
     return validate(Scenario(name=name, base_dir=base_dir, **sections), origin)
 
