@@ -370,3 +370,17 @@ def test_parameters_file_errors_name_the_file_and_key(tmp_path):
         sc.load(scen)
     scen.write_text('[damper]\nparameters_file = "bw.toml"\n')
     assert sc.fmu_parameters(sc.load(scen))["damper"]["boucwen.c0a"] == 2000.0
+
+
+@needs_c
+def test_the_python_fallback_fits_the_same_damper(tmp_path):
+    # without a C compiler the fit simulates with the Python classes; those are the C port's bits
+    # (test above), so the whole least-squares path, and its result, must be the same floats
+    syn = ident.synthetic_record(lugre_truth(), duration_s=1.0, seed=6)
+    data = write_record(tmp_path / "short.csv", syn)
+    rec = ident.read_record(data, ident.parse_column_map(COLUMNS))
+    n_fit = int(0.7 * len(rec))
+    c = ident.fit_damper(rec, "lugre", n_fit, 2.25, backend="compiled")
+    py = ident.fit_damper(rec, "lugre", n_fit, 2.25, backend="python", threads=1)
+    assert dm.params_to_dict(c["params"]) == dm.params_to_dict(py["params"])
+    assert c["offset_N"] == py["offset_N"]
