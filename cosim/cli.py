@@ -256,10 +256,13 @@ def cmd_identify(args) -> int:
     if report["fit"]["at_fit_bounds"]:
         print(f"  at a fit bound (not determined by the data): {', '.join(report['fit']['at_fit_bounds'])}")
     paper = report["paper_route"]
-    held = paper["scores"]["held_out"]["nrmse"] if paper["scores"] else float("nan")
-    print("paper's route (adaptive identification, eqs 4-6, offline over the fit window): ends at "
-          + ", ".join(f"{k} {v:.4g}" for k, v in paper["end_estimates"].items())
-          + f" (sigma_1 fixed {paper['sigma_1_fixed']:.4g}); held-out force NRMSE {held:.4f}")
+    if paper["error"]:
+        print(f"paper's route (adaptive identification, eqs 4-6): not run: {paper['error']}")
+    else:
+        held = paper["scores"]["held_out"]["nrmse"] if paper["scores"] else float("nan")
+        print("paper's route (adaptive identification, eqs 4-6, offline over the fit window): ends at "
+              + ", ".join(f"{k} {v:.4g}" for k, v in paper["end_estimates"].items())
+              + f" (sigma_1 fixed {paper['sigma_1_fixed']:.4g}); held-out force NRMSE {held:.4f}")
     print(f"identified in {report['wall_time_s']:.1f} s")
     for f in identify.write_outputs(report, out):
         print(f"wrote {f}")

@@ -58,10 +58,13 @@ __all__ = [
     "velocity_from_displacement",
     "simulate",
     "nrmse",
+    "fitted_parameter_names",
     "fit_damper",
     "adaptive_identification",
     "identify",
     "write_outputs",
+    "damper_toml",
+    "controller_toml",
     "synthetic_record",
     "write_csv",
 ]
@@ -465,8 +468,20 @@ def simulate(params, v_max_V: float, time_s, displacement_m, velocity_m_per_s, v
 
 
 def nrmse(measured: np.ndarray, predicted: np.ndarray) -> float:
-    """``rms(measured - predicted) / std(measured)``: the error as a fraction of the measured
-    force's variation about its mean (a load cell's offset does not flatter it)."""
+    """Normalised RMS error ``rms(measured - predicted) / std(measured)``.
+
+    The error as a fraction of the measured force's variation about its mean, so that a load
+    cell's offset does not flatter it.
+
+    Parameters
+    ----------
+    measured, predicted : ndarray
+        Equal lengths.
+
+    Returns
+    -------
+    float
+    """
     m = np.asarray(measured, dtype=float)
     p = np.asarray(predicted, dtype=float)
     return float(np.sqrt(np.mean((m - p) ** 2)) / np.std(m))
@@ -515,7 +530,16 @@ def _one_blas_thread():
 
 
 def fitted_parameter_names(kind: str) -> tuple:
-    """Fields of the parameter dataclass that the fit moves (plus the force offset)."""
+    """Fields of the parameter dataclass that the fit moves (it also fits the force offset).
+
+    Parameters
+    ----------
+    kind : {"lugre", "bouc_wen"}
+
+    Returns
+    -------
+    tuple of str
+    """
     return _LUGRE_LOG if kind == "lugre" else _BW_LOG + ("beta_per_m2",)
 
 
@@ -615,7 +639,7 @@ class _Problem:
         def column(j):
             for sign in (1.0, -1.0):
                 w = u.copy()
-                w[j] += sign * _FD_STEP * (1.0 if j < len(self.log_names) else 1.0)
+                w[j] += sign * _FD_STEP
                 if not (self.lower[j] <= w[j] <= self.upper[j]):
                     continue
                 try:
@@ -742,8 +766,8 @@ def fit_damper(rec: Record, model: str, n_fit: int, v_max_V: float, backend: str
     kind = MODELS[model]
     if backend == "auto":
         backend = "compiled" if _compiled_available() else "python"
-    if threads is None:
-        threads = max(1, min(8, os.cpu_count() or 1))
+    if threads is None:  # the Python classes hold the GIL: threads would only add overhead
+        threads = 1 if backend == "python" else max(1, min(8, os.cpu_count() or 1))
     ref_name = "lugre_fit_spencer" if kind == "lugre" else "spencer1997"
     reference = dm.PRESETS[ref_name]
     tmp = _Problem(kind, reference, rec, n_fit, v_max_V, backend, 1)
@@ -753,7 +777,8 @@ def fit_damper(rec: Record, model: str, n_fit: int, v_max_V: float, backend: str
     problem = _Problem(kind, reference, rec, n_fit, v_max_V, backend, threads)
     starts = _starts(problem)
     if not starts:
-        raise ValueError("no preset of the model can be simulated on this record (velocity too fast for its steps?)")
+        raise IdentifyError(f"{rec.path}: no preset of the {model} model can be simulated on this record (the "
+                            "damper cannot be stepped: a velocity too fast for the sample steps?)")
     say = log or (lambda s: None)
     results = []
     with _one_blas_thread():
@@ -787,8 +812,8 @@ def adaptive_identification(rec: Record, n_fit: int, prior, sigma_1_N_s_per_m: f
 
     :class:`fmus.controller.mr_controller_laws.MRControllerLaw` in its identification-only step
     (``step_identification``) with the plain normalised gradient law of the identification
-    experiments (``IDENTIFICATION_EXPERIMENT``: h Gamma = 1 at 1 ms, no dead zone, leakage or
-    gain margin), the observer gain L = 0, starting from ``prior`` (the LuGre preset scaled to the
+    experiments (``IDENTIFICATION_EXPERIMENT``: h Gamma = 1 at 1 ms, capped so that h Gamma <= 1
+    at the record's longest step; no dead zone, leakage or gain margin), the observer gain L = 0, starting from ``prior`` (the LuGre preset scaled to the
     data, not the least-squares fit) with its projection band (x 1/5 .. x 5), and ``s1`` fixed at
     ``sigma_1_N_s_per_m`` (the law identifies five combinations only; s1 is its known design
     constant: here the least-squares value). The force it sees is the measured force minus the
@@ -824,6 +849,9 @@ def adaptive_identification(rec: Record, n_fit: int, prior, sigma_1_N_s_per_m: f
     initial = tuple(max(v, 1e-12) for v in initial)
     lo, hi = law.projection_band(initial, law.DAMPER_BAND)
     fields = dict(law.IDENTIFICATION_EXPERIMENT)
+    # h Gamma <= 1 at the record's longest step (1000 1/s is h Gamma = 1 at 1 ms; records are faster)
+    h_max = float(np.max(np.diff(rec.time_s[:n_fit])))
+    fields["Gamma_diag"] = tuple(min(g, 1.0 / h_max) for g in fields["Gamma_diag"])
     config = law.ControllerConfig(strategy=law.STRATEGY_PASSIVE, v_max_V=v_max_V,
                                   sigma_1_N_s_per_m=sigma_1_N_s_per_m, damper_initial_estimates=initial,
                                   damper_lower_bounds=lo, damper_upper_bounds=hi, observer_gain_L=0.0,
@@ -947,7 +975,10 @@ def identify(data_path, model: str, train_until: Optional[float] = None, columns
         lugre_fit = fit_damper(rec, "lugre", n_fit, v_max, backend, log=say)
 
     def scores(params, offset):
-        f = simulate(params, v_max, t, rec.displacement_m, rec.velocity_m_per_s, rec.voltage_V, fit["backend"])
+        try:
+            f = simulate(params, v_max, t, rec.displacement_m, rec.velocity_m_per_s, rec.voltage_V, fit["backend"])
+        except ValueError as exc:
+            raise IdentifyError(f"{rec.path}: the fitted damper cannot be simulated over the whole record: {exc}") from None
         pred = f + offset
         return pred, {"fit": _window_scores(rec.force_N[:n_fit], pred[:n_fit]),
                       "held_out": _window_scores(rec.force_N[n_fit:], pred[n_fit:])}
@@ -962,16 +993,21 @@ def identify(data_path, model: str, train_until: Optional[float] = None, columns
                        rec.voltage_V[:n_fit], fit["backend"])
     k_prior, _ = _force_scale(f_prior, rec.force_N[:n_fit])
     prior = _scaled(dm, prior, "lugre", k_prior, {})
-    paper = adaptive_identification(rec, n_fit, prior, lugre_fit["params"].sigma_1_N_s_per_m,
-                                    lugre_fit["offset_N"], v_max)
+    try:
+        paper = adaptive_identification(rec, n_fit, prior, lugre_fit["params"].sigma_1_N_s_per_m,
+                                        lugre_fit["offset_N"], v_max)
+    except ValueError as exc:  # a law setting the record cannot meet: reported, the fit stands
+        paper = {"error": str(exc), "estimates": None, "initial": None, "at_bounds": None, "params": None,
+                 "sigma_1_fixed": lugre_fit["params"].sigma_1_N_s_per_m, "settings": None}
     paper_scores = scores(paper["params"], lugre_fit["offset_N"])[1] if paper["params"] is not None else None
     elapsed = _time.perf_counter() - started
 
     def block(f, sc):
         return {"parameters": _fmu_parameters(f["params"]), "force_offset_N": f["offset_N"], "scores": sc,
                 "best_start": f["best_start"], "at_fit_bounds": f["at_bounds"],
-                "starts": [{"label": s["label"], "initial_cost": s["cost"], "fitted_cost": s.get("fitted_cost")}
-                           for s in f["starts"]],
+                "starts": [{"label": s["label"], "initial_cost": s["cost"], "short_fit_cost": s.get("short_fit_cost"),
+                            "fitted_cost": s.get("fitted_cost")} for s in f["starts"]],
+                "cost_definition": "half the sum of squared residuals (f_model + offset - f) / std(f) over the fit window",
                 "simulations": f["evaluations"], "least_squares_status": f["status"]}
 
     report = {
@@ -993,6 +1029,7 @@ def identify(data_path, model: str, train_until: Optional[float] = None, columns
             "prior": f"{prior_label} x{k_prior:.4g}",
             "sigma_1_fixed": paper["sigma_1_fixed"], "initial": paper["initial"], "end_estimates": paper["estimates"],
             "at_projection_bounds": paper["at_bounds"], "settings": paper["settings"], "scores": paper_scores,
+            "error": paper.get("error"),
         },
         "wall_time_s": elapsed,
     }
@@ -1014,7 +1051,19 @@ def _toml_value(v) -> str:
 
 
 def damper_toml(report: dict) -> str:
-    """``damper.toml``: a scenario's ``[damper]`` section for the identified damper."""
+    """``damper.toml``: a scenario's ``[damper]`` section for the identified damper.
+
+    Parameters
+    ----------
+    report : dict
+        From :func:`identify`.
+
+    Returns
+    -------
+    str
+        TOML text: ``preset`` (it selects the model), ``v_max_V`` and every parameter of the model
+        under ``[damper.parameters]`` by its MRDamper.fmu name.
+    """
     kind = MODELS[report["model"]]
     preset = "lugre_fit_spencer" if kind == "lugre" else "spencer1997"
     d = report["data"]
@@ -1032,7 +1081,21 @@ def damper_toml(report: dict) -> str:
 
 
 def controller_toml(report: dict) -> str:
-    """``controller_initial.toml``: MRController's initial damper estimates from the LuGre fit."""
+    """``controller_initial.toml``: MRController's initial damper estimates from the LuGre fit.
+
+    Parameters
+    ----------
+    report : dict
+        From :func:`identify` (its LuGre fit: the fit itself for ``--model lugre``, else the LuGre
+        fit made for the controller).
+
+    Returns
+    -------
+    str
+        TOML text: ``[controller.parameters]`` with ``identification.sigma_1``,
+        ``identification.L`` (the default's ``L sigma_1`` kept), ``damper_initial.*`` and the
+        projection band ``damper_lower.*`` / ``damper_upper.*`` (x 1/5 .. x 5).
+    """
     from fmus.controller import mr_controller_laws as law
 
     lugre = report["fit"] if report["controller_lugre_fit"] is None else report["controller_lugre_fit"]

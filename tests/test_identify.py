@@ -384,3 +384,43 @@ def test_the_python_fallback_fits_the_same_damper(tmp_path):
     py = ident.fit_damper(rec, "lugre", n_fit, 2.25, backend="python", threads=1)
     assert dm.params_to_dict(c["params"]) == dm.params_to_dict(py["params"])
     assert c["offset_N"] == py["offset_N"]
+
+
+def test_public_functions_document_every_parameter():
+    # numpydoc: a Parameters section naming each argument of the signature, and a Returns section
+    # (python-control's docstring test, for this module and the C entry point it added)
+    import inspect
+
+    from cosim import figures
+
+    funcs = [getattr(ident, n) for n in ident.__all__ if inspect.isfunction(getattr(ident, n))]
+    funcs += [compiled.damper_series, figures.identification_loops]
+    for fn in funcs:
+        doc = inspect.getdoc(fn) or ""
+        assert "\nParameters\n----------\n" in doc and "\nReturns\n-------\n" in doc, fn.__name__
+        section = doc.split("\nParameters\n----------\n", 1)[1].split("\nReturns\n", 1)[0]
+        named = set()
+        for line in section.splitlines():
+            if line and not line.startswith(" "):
+                named.update(n.strip() for n in line.split(" : ")[0].split(","))
+        wanted = {n for n in inspect.signature(fn).parameters}
+        assert wanted <= named, (fn.__name__, sorted(wanted - named))
+
+
+@needs_c
+def test_uneven_timestamps_are_simulated_at_their_own_steps(tmp_path, capsys):
+    # a 3 kHz record with a third of its samples dropped at random: steps of 1 to ~5 samples. The damper
+    # is simulated at each remaining sample's own step (and the velocity derived through the resampled
+    # grid); the fit must still reach the true damper's own NRMSE on this uneven record (1.2x, the
+    # Bouc-Wen criterion: the true damper stepped at these coarser steps is the floor)
+    truth = lugre_truth()
+    syn = ident.synthetic_record(truth, duration_s=6.0, seed=8, offset_N=10.0)
+    keep = np.sort(np.r_[0, np.random.default_rng(1).choice(np.arange(1, len(syn["time_s"])),
+                                                               size=len(syn["time_s"]) * 2 // 3, replace=False)])
+    data = write_record(tmp_path / "uneven.csv", {k: v[keep] for k, v in syn.items()})
+    out, report = run_identify(tmp_path, data, "lugre")
+    rec = ident.read_record(data, ident.parse_column_map(COLUMNS))
+    assert not report["data"]["uniform_steps"]
+    n_fit = report["fit"]["scores"]["fit"]["samples"]
+    _, floor_held = noise_floor(truth, rec, n_fit, 10.0)
+    assert report["fit"]["scores"]["held_out"]["nrmse"] <= 1.2 * floor_held
