@@ -30,6 +30,10 @@ the flags of ``MRControllerNative.fmu``) into a cache folder (``$MR_COSIM_CACHE`
 named by a hash of its sources: a change of the sources compiles anew. Without a C compiler
 :func:`available` is False and the master falls back to the direct backend with one warning.
 
+Damper-only entry point: :func:`damper_series` simulates one MRDamper over a sampled record (at each
+sample's own step) in one C call, for the least-squares fits of ``mr-cosim identify``
+(:mod:`cosim.identify`).
+
 Batch entry point: :func:`run_batch` runs many prepared systems in one C call (one process, no
 Python per step or between runs); ctypes releases the GIL for it, so threads may run batches
 side by side.

@@ -28,16 +28,14 @@ damper (``cosim/csrc/mrc_loop.c``, ``mrc_damper_series``) runs it when a C compi
 from __future__ import annotations
 
 import csv
-import dataclasses
 import hashlib
 import json
 import math
 import os
-import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional
 
 import numpy as np
 from scipy import interpolate, optimize, signal

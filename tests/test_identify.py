@@ -14,6 +14,7 @@ References, each independent of what it checks:
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 
@@ -23,6 +24,7 @@ import pytest
 from cosim import cli, compiled, native
 from cosim import identify as ident
 from cosim import scenario as sc
+from fmus.damper import mr_damper_fmu
 from fmus.damper import mr_damper_models as dm
 
 needs_c = pytest.mark.skipif(native.c_compiler() is None and not compiled.available(),
@@ -117,8 +119,7 @@ def test_lugre_fit_recovers_all_six_parameters_to_five_percent(tmp_path, capsys)
     data = write_record(tmp_path / "lugre.csv", syn, trailing_columns=True)
     out, report = run_identify(tmp_path, data, "lugre")
     fitted = report["fit"]["parameters"]
-    true = {name: getattr(truth, field) for name, field, _, _ in
-            __import__("fmus.damper.mr_damper_fmu", fromlist=["x"]).LUGRE_PARAMETERS}
+    true = {name: getattr(truth, field) for name, field, _, _ in mr_damper_fmu.LUGRE_PARAMETERS}
     errors = {k: fitted[k] / true[k] - 1.0 for k in true}
     # 5 %: the criterion. What remains (up to ~3 % here, on sa) is the errors-in-variables bias of
     # the velocity derived from a noisy displacement near reversals, where the friction terms live; with
@@ -132,7 +133,7 @@ def test_lugre_fit_recovers_all_six_parameters_to_five_percent(tmp_path, capsys)
     paper = report["paper_route"]
     assert all(math.isfinite(v) for v in paper["end_estimates"].values())
     assert paper["scores"]["fit"]["nrmse"] >= report["fit"]["scores"]["fit"]["nrmse"]
-    assert report["data"]["sha256"] == __import__("hashlib").sha256(data.read_bytes()).hexdigest()
+    assert report["data"]["sha256"] == hashlib.sha256(data.read_bytes()).hexdigest()
     assert report["data"]["columns"] == {"time": "t:s", "displacement": "D:mm", "voltage": "Y:V", "force": "F:N"}
 
 
