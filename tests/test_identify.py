@@ -201,6 +201,20 @@ def test_units_are_converted_to_si_by_hand_values(tmp_path):
         (1e-3, 1e-3, "s", 1.0)
 
 
+@pytest.mark.parametrize("text, message", [
+    ("time=t,displacement=D,voltage=Y", "no column for force"),
+    ("time=t,displacement=D,voltage=Y,force=F,torque=Q", "unknown signal 'torque'"),
+    ("time=t,time=u,displacement=D,voltage=Y,force=F", "signal 'time' is given twice"),
+    ("time=t,displacement,voltage=Y,force=F", "'displacement': expected signal=column"),
+    ("time=t:min,displacement=D,voltage=Y,force=F", "unit 'min' is not one of s, ms"),
+    ("time=t,displacement=D,voltage=Y:mV,force=F", "unit 'mV' is not one of V"),
+    ("time=t,displacement=D,voltage=Y,force=F:lbf", "unit 'lbf' is not one of N, kN"),
+])
+def test_column_map_errors_name_the_item(text, message):
+    with pytest.raises(ident.IdentifyError, match=message):
+        ident.parse_column_map(text, origin="data.csv (--columns)")
+
+
 def test_default_column_map_uses_signal_names_in_si(tmp_path):
     data = tmp_path / "si.csv"
     data.write_text("time,displacement,velocity,voltage,force\n0,0.01,0.1,1,10\n0.001,0.02,0.2,2,20\n")
@@ -324,7 +338,11 @@ def test_identified_damper_and_controller_estimates_round_trip_through_a_scenari
     truth = lugre_truth()
     syn = ident.synthetic_record(truth, duration_s=2.0, seed=4)
     data = write_record(tmp_path / "lab.csv", syn)
-    out, report = run_identify(tmp_path, data, "lugre")
+    out, report = run_identify(tmp_path, data, "lugre", "--train-until", "1.4")
+    # the fit window is t < T on the file's time axis, the rest held out
+    assert report["train_until_s"] == 1.4
+    assert report["fit"]["scores"]["fit"]["samples"] == int(np.sum(syn["time_s"] < 1.4))
+    assert report["fit"]["scores"]["held_out"]["samples"] == int(np.sum(syn["time_s"] >= 1.4))
     scen = out / "scenario.toml"
     scen.write_text('[simulation]\nbackend = "direct"\nduration_s = 0.2\n'
                     '[damper]\nparameters_file = "damper.toml"\n'
