@@ -22,7 +22,7 @@ the Bouc-Wen force acts through its voltage filter), then the damper's step over
 timestamps are therefore simulated at each sample's own step, not resampled. The C port of the
 damper (``cosim/csrc/mrc_loop.c``, ``mrc_damper_series``) runs it when a C compiler is found
 (the same bits as the Python classes, tests/test_identify.py); else the Python classes do, about
-30 times (LuGre) to 200 times (Bouc-Wen) slower.
+35-40 times slower (measured by benchmarks/bench_identify.py).
 """
 
 from __future__ import annotations
@@ -264,6 +264,9 @@ def read_record(path, column_map: Optional[dict] = None) -> Record:
         raise IdentifyError(f"{path}: no header row (the file is empty)")
     rows = list(csv.reader([line for _, line in kept]))
     numbers = [i for i, _ in kept]
+    if len(rows) != len(kept):  # a quoted cell that runs on over line ends
+        raise IdentifyError(f"{path}: a quote is not closed on its line (line numbers can no longer be told): "
+                            "every row must be one line")
     header = [h.strip() for h in rows[0]]
     header_line = numbers[0]
     while header and header[-1] == "":
@@ -902,6 +905,11 @@ def _check_fit_window(rec: Record, model: str, n_fit: int, train_until: float) -
         raise IdentifyError(f"{rec.path}: {n_held} held-out samples after t = {train_until:g} s (the record ends at "
                             f"line {rec.lines[-1]}, t = {rec.time_s[-1]:g} s); at least {MIN_SAMPLES_PER_PARAMETER} "
                             "are needed to score the fit: lower --train-until")
+    f = rec.force_N[:n_fit]
+    if float(np.ptp(f)) == 0.0:
+        col = rec.columns["force"].split(":")[0]
+        raise IdentifyError(f"{rec.path} column {col!r} (force): constant at {float(f[0]):g} N over the fit window "
+                            f"t < {train_until:g} s: nothing to fit")
     v = rec.voltage_V[:n_fit]
     vmax = float(np.max(np.abs(v)))
     if vmax == 0.0 or float(np.ptp(v)) <= CONSTANT_VOLTAGE_FRACTION * vmax:

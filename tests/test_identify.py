@@ -320,6 +320,19 @@ def test_constant_voltage_is_unidentifiable(tmp_path, capsys):
     assert "column 'Y' (voltage): constant at 1 V" in err and "cannot be identified" in err and "eta" in err
 
 
+def test_constant_force(tmp_path, capsys):
+    lines = [GOOD[0]] + [",".join(c if j != 3 else "0" for j, c in enumerate(line.split(","))) for line in GOOD[1:]]
+    err = _bad(tmp_path, capsys, lines)
+    assert "column 'F' (force): constant at 0 N" in err
+
+
+def test_unclosed_quote(tmp_path, capsys):
+    lines = list(GOOD)
+    lines[20] = lines[20] + ',"note'
+    err = _bad(tmp_path, capsys, lines)
+    assert "quote is not closed" in err
+
+
 def test_unit_not_in_the_list(tmp_path, capsys):
     err = _bad(tmp_path, capsys, GOOD, columns="time=t,displacement=D:in,voltage=Y:V,force=F:N")
     assert "column 'D' (displacement): unit 'in' is not one of m, cm, mm" in err
