@@ -16,6 +16,8 @@ Facts about pythonfmu 0.7.0 this module is built around (DESIGN.md section 5):
   registers the variables, so each variable is described in exactly one place.
 * FMU state get/set covers registered variables only: the slaves override it to include the
   hidden physics states (see :class:`Wiring`).
+* Its export library writes freed memory at process exit in a host that is not Python (a C
+  tool): :func:`hook_interpreter_shutdown` works around it from inside the FMU.
 
 The FMU classes must be declared literally as ``class Name(Fmi2Slave):`` (pythonfmu's loader
 finds the class with a regular expression), so shared behaviour lives in :class:`Wiring`, an
@@ -24,8 +26,11 @@ object each slave owns, rather than in a common base class.
 
 from __future__ import annotations
 
+import ctypes
 import json
 import math
+import os
+import sys
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
@@ -199,6 +204,73 @@ def read_build_options(resources: Optional[str]) -> dict:
     return {}
 
 
+#: the FMU libraries whose interpreter shutdown is already hooked (one exit handler per library)
+_SHUTDOWN_HOOKED: set[str] = set()
+#: set in the environment to leave the exit path as pythonfmu has it (the regression tests'
+#: negative control, tests/test_host_exit.py)
+NO_EXIT_HOOK_ENV = "MR_COSIM_NO_EXIT_HOOK"
+
+
+def _loaded_fmu_library(slave) -> Optional[str]:
+    """Path of this FMU's binary as loaded in the process (Linux), or None."""
+    name = f"{type(slave).__name__}.so"  # pythonfmu: the model identifier is the class name
+    resources = getattr(slave, "resources", None)
+    if resources:
+        beside = Path(resources).parent / "binaries" / "linux64" / name
+        if beside.is_file():
+            return str(beside)
+    try:  # a host that loaded the binary from elsewhere: the process's own map of files
+        with open("/proc/self/maps", encoding="utf-8", errors="replace") as maps:
+            for line in maps:
+                path = line.rstrip("\n").partition("/")[2]
+                if path and ("/" + path).endswith("/" + name):
+                    return "/" + path
+    except OSError:
+        pass
+    return None
+
+
+def hook_interpreter_shutdown(slave) -> None:
+    """Run pythonfmu's ``finalizePythonInterpreter()`` at process exit before its own broken exit path.
+
+    pythonfmu 0.7.0's export library keeps its Python bookkeeping in a static
+    ``std::shared_ptr``. At process exit an exit handler destroys it (finalising Python when the
+    library started it, as in a C host), and then the library's ``__attribute__((destructor))``
+    calls ``finalizePythonInterpreter()``, which assigns that destroyed pointer again: it
+    decrements a count inside the freed block (valgrind: "Invalid read ... in
+    finalizePythonInterpreter ... inside a block of size 128 free'd" by the exit handlers). The
+    freed block's malloc links are corrupted and the next ``free`` aborts the host ("free():
+    corrupted unsorted chunks"); in our runs the next one is in the ``libgfortran`` that scipy
+    bundles (its unit table, freed by its own destructor), hence only the FMUs that import scipy
+    abort, but the corruption is the same in all.
+
+    Exit handlers run in the reverse order of their registration: one registered here, while
+    an instance is created, runs before the static destructor registered when the library was
+    loaded. It calls ``finalizePythonInterpreter()`` itself while everything is alive, so the
+    static destructor and the destructor both find an empty pointer. The library is made
+    non-unloadable (``RTLD_NODELETE``; glibc keeps it loaded anyway, for its unique symbols), so
+    the handler's address stays valid after the host's ``dlclose``. In a Python host the call
+    only joins pythonfmu's idle thread (Python was not started by the library). Linux only;
+    never raises (a missing library or function leaves the exit path as it was).
+    """
+    if not sys.platform.startswith("linux") or os.environ.get(NO_EXIT_HOOK_ENV):
+        return
+    try:
+        path = _loaded_fmu_library(slave)
+        if path is None or path in _SHUTDOWN_HOOKED:
+            return
+        # RTLD_NOLOAD: only the copy the host loaded, never a second one
+        lib = ctypes.CDLL(path, mode=os.RTLD_NOW | os.RTLD_NOLOAD | os.RTLD_NODELETE)
+        finalize = ctypes.cast(lib.finalizePythonInterpreter, ctypes.c_void_p)
+        register = getattr(ctypes.CDLL(None), "__cxa_atexit")  # glibc's atexit, callable by address
+        register.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        register.restype = ctypes.c_int
+        if register(finalize, None, None) == 0:
+            _SHUTDOWN_HOOKED.add(path)
+    except Exception:  # never into pythonfmu (it would turn this into fmi2Fatal)
+        pass
+
+
 def finite(value) -> bool:
     """True for a finite real number (bool and int included)."""
     try:
@@ -218,6 +290,7 @@ class Wiring:
 
     def __init__(self, slave, specs: Sequence[VarSpec], getters: Optional[dict[str, Callable[[], float]]] = None):
         self.slave = slave
+        hook_interpreter_shutdown(slave)
         self.specs = tuple(specs)
         self.index = {spec.name: i for i, spec in enumerate(self.specs)}
         if len(self.index) != len(self.specs):

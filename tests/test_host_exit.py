@@ -1,6 +1,9 @@
-"""Regression test for the pythonfmu 0.7.0 use-after-free at process exit (see
-``cosim.fmi_host.release_pythonfmu_state``): valgrind sees it deterministically."""
+"""Regression test for the pythonfmu 0.7.0 use-after-free at process exit in a Python host (see
+``cosim.fmi_host.release_pythonfmu_state`` and, inside the FMUs,
+``fmus._fmu_support.hook_interpreter_shutdown``): valgrind sees it deterministically. The C-host
+side is tests/test_c_host.py."""
 
+import os
 import shutil
 import subprocess
 import sys
@@ -11,8 +14,8 @@ import pytest
 SCRIPT = textwrap.dedent("""
     import sys
     from cosim import fmi_host
-    if sys.argv[2] == "without":
-        fmi_host.release_pythonfmu_state = lambda dll: None   # the negative control
+    if sys.argv[2] in ("without", "fmu-hook-only"):
+        fmi_host.release_pythonfmu_state = lambda dll: None   # the host's workaround off
     with fmi_host.FmuInstance(sys.argv[1], "damper") as fmu:
         fmu.setup()
         for k in range(20):
@@ -23,19 +26,27 @@ SCRIPT = textwrap.dedent("""
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
 def test_no_use_after_free_at_exit(fmu_paths, tmp_path):
+    if shutil.which("valgrind") is None:
+        pytest.skip("valgrind not installed (Debian package valgrind; .ci/run installs it when it can)")
     script = tmp_path / "host.py"
     script.write_text(SCRIPT)
 
     def invalid_accesses(mode):
+        env = dict(os.environ)
+        env.pop("MR_COSIM_NO_EXIT_HOOK", None)
+        if mode == "without":
+            env["MR_COSIM_NO_EXIT_HOOK"] = "1"  # and the FMU's own exit hook off: the negative control
         run = subprocess.run(["valgrind", "--error-exitcode=0", sys.executable, str(script),
-                              str(fmu_paths["MRDamper"]), mode], capture_output=True, text=True, timeout=600)
+                              str(fmu_paths["MRDamper"]), mode], capture_output=True, text=True, timeout=600,
+                             env=env)
         # only the reports that name the library's exit path count (the dynamic loader's
         # own reads of rpath strings are a known valgrind false positive)
         return run.stderr.count("finalizePythonInterpreter"), run.returncode
 
     with_fix, rc = invalid_accesses("with")
     assert rc == 0 and with_fix == 0
+    hook_only, rc = invalid_accesses("fmu-hook-only")  # a Python host that knows nothing of the bug
+    assert rc == 0 and hook_only == 0
     without_fix, _ = invalid_accesses("without")
     assert without_fix > 0  # the bug is real: without the workaround valgrind reports it
