@@ -291,14 +291,21 @@ def test_closed_loop_through_the_master_is_the_same(fmu_paths, native_fmu, strat
 # the native FMU as FMUs are shipped and imported
 # ---------------------------------------------------------------------------------------------
 def test_sources_compile_without_warnings(tmp_path):
-    """-std=c99 -Wall -Wextra -pedantic (native.CFLAGS), warnings as errors, for Linux and, when
-    the cross compiler is installed, for win64."""
+    """-std=c99 -Wall -Wextra -pedantic (native.CFLAGS), warnings as errors, for Linux."""
     src = tmp_path / "sources"
     native.write_sources(src, 3)
     native.compile_shared_library(src, tmp_path / "linux.so", warnings_as_errors=True)
-    if shutil.which(native.MINGW_CC):
-        native.compile_shared_library(src, tmp_path / "win64.dll", shutil.which(native.MINGW_CC),
-                                      warnings_as_errors=True)
+
+
+def test_sources_compile_without_warnings_for_win64(tmp_path):
+    """The same flags, warnings as errors, with the mingw-w64 cross compiler."""
+    mingw = shutil.which(native.MINGW_CC)
+    if mingw is None:
+        pytest.skip(f"{native.MINGW_CC} not installed (Debian package gcc-mingw-w64-x86-64; "
+                    ".ci/run installs it when it can)")
+    src = tmp_path / "sources"
+    native.write_sources(src, 3)
+    native.compile_shared_library(src, tmp_path / "win64.dll", mingw, warnings_as_errors=True)
 
 
 def test_fmu_layout_and_model_description(native_fmu, fmu_paths):
@@ -379,6 +386,18 @@ def harness(tmp_path_factory):
     return exe
 
 
+def harness_amplitude(name):
+    """The C host's input amplitude per controller input: displacements ~ mm, velocities ~
+    0.1 m/s, the damper force ~ 500 N, accelerations ~ m/s2."""
+    return {"displacement": 5e-3, "velocity": 0.1, "damper_force": 500.0}.get(name.split("[")[0], 3.0)
+
+
+def harness_inputs(md):
+    """The harness's IN argument: every input of the controller, VR:AMP."""
+    return ",".join(f"{v.valueReference}:{harness_amplitude(v.name)!r}" for v in md.modelVariables
+                    if v.causality == "input")
+
+
 @pytest.mark.parametrize("strategy", [2, 3])
 def test_runs_in_a_c_host_without_python(harness, native_fmu, fmu_paths, tmp_path, strategy):
     """A C program (tests/c/fmi2_cs_harness.c: dlopen, the FMI 2.0 calls, nothing else) runs the
@@ -391,19 +410,19 @@ def test_runs_in_a_c_host_without_python(harness, native_fmu, fmu_paths, tmp_pat
     outs = outputs_of(md)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     n_in = len(inputs_of(md))
-    proc = subprocess.run([str(harness), unzipped, "1500", repr(H), f"{vr['strategy']}={strategy}", str(n_in),
-                           *[str(vr[o]) for o in outs if md.modelVariables[vr[o]].type == "Real"]],
+    real_outs = [o for o in outs if md.modelVariables[vr[o]].type == "Real"]
+    proc = subprocess.run([str(harness), "1500", repr(H), "1", unzipped, f"{vr['strategy']}={strategy}",
+                           harness_inputs(md), ",".join(str(vr[o]) for o in real_outs)],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
-    rows = np.array([[float(x) for x in line.split(",")] for line in proc.stdout.splitlines()])
-    assert rows.shape == (1500, 1 + n_in + len(outs) - 1)
-    inputs = {name: rows[:, 1 + i] for i, name in enumerate(inputs_of(md))}
-    real_outs = [o for o in outs if md.modelVariables[vr[o]].type == "Real"]
+    rows = np.array([[float(x) for x in line.split(",")[3:]] for line in proc.stdout.splitlines()])
+    assert rows.shape == (1500, n_in + len(outs) - 1)
+    inputs = {name: rows[:, i] for i, name in enumerate(inputs_of(md))}
     names_py, py = replay(fmu_paths["MRController"], inputs, {"strategy": strategy})
     py_real = py[:, [names_py.index(o) for o in real_outs]]
-    assert rel_error(rows[:, 1 + n_in:], py_real) <= REL_TOL
+    assert rel_error(rows[:, n_in:], py_real) <= REL_TOL
     if strategy == 2:
-        assert np.array_equal(rows[:, 1 + n_in:], py_real)
+        assert np.array_equal(rows[:, n_in:], py_real)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -597,8 +616,8 @@ def test_no_memory_errors_or_leaks_under_valgrind(harness, native_fmu, tmp_path)
     unzipped = extract(str(native_fmu), unzipdir=str(tmp_path / "u"))
     md = read_model_description(str(native_fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    run = subprocess.run(["valgrind", "--leak-check=full", "--error-exitcode=9", str(harness), unzipped, "200",
-                          repr(H), f"{vr['strategy']}=3", str(len(inputs_of(md))), str(vr["voltage"])],
+    run = subprocess.run(["valgrind", "--leak-check=full", "--error-exitcode=9", str(harness), "200", repr(H), "1",
+                          unzipped, f"{vr['strategy']}=3", harness_inputs(md), str(vr["voltage"])],
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr[-3000:]
     assert "ERROR SUMMARY: 0 errors" in run.stderr
@@ -628,6 +647,67 @@ def test_win64_binary_exports_every_fmi2_function(native_fmu, tmp_path):
     assert declared <= exported
     imports = set(re.findall(r"DLL Name: (\S+)", table))
     assert imports <= {"KERNEL32.dll", "msvcrt.dll"}
+
+
+def wine_command():
+    """wine's loader: Debian's wine package puts ``wine`` on PATH; wine64 alone only its loader
+    in /usr/lib/wine."""
+    for candidate in ("wine", "wine64", "/usr/lib/wine/wine64"):
+        found = shutil.which(candidate)
+        if found:
+            return found
+    return None
+
+
+@pytest.mark.slow
+def test_win64_binary_under_wine_agrees_with_the_linux_binary(native_fmu, harness, tmp_path):
+    """The C host cross-compiled for win64 runs the FMU's win64 DLL under wine; the linux64
+    build of the same host runs the linux64 binary; both read the same input bits from a file
+    (random inputs with spikes into the sensor saturations, every strategy, 3 s). Every output
+    agrees within 1e-9 of its peak (the issue's requirement; the DLL's libm, msvcrt's, may round
+    exp/expm1 differently in the last bit, so bit identity is not required)."""
+    mingw = shutil.which(native.MINGW_CC)
+    if mingw is None:
+        pytest.skip(f"{native.MINGW_CC} not installed (Debian package gcc-mingw-w64-x86-64): "
+                    "no win64 binary and no win64 host")
+    wine = wine_command()
+    if wine is None:
+        pytest.skip("wine not installed (Debian packages wine and wine64; .ci/run installs them when it can)")
+    with zipfile.ZipFile(native_fmu) as zf:
+        assert f"binaries/win64/{native.MODEL_IDENTIFIER}.dll" in zf.namelist()  # mingw was there at build
+    exe = tmp_path / "fmi2_cs_harness.exe"
+    proc = subprocess.run([mingw, "-std=c99", "-O2", "-Wall", "-Wextra", "-I", str(native.NATIVE_DIR / "include"),
+                           str(Path(__file__).parent / "c" / "fmi2_cs_harness.c"), "-o", str(exe)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0 and not proc.stderr.strip(), proc.stderr
+    unzipped = extract(str(native_fmu), unzipdir=str(tmp_path / "u"))
+    md = read_model_description(str(native_fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    real_outs = [o for o in outputs_of(md) if md.modelVariables[vr[o]].type == "Real"]
+    n_steps = 3000
+    inputs = random_inputs(n_steps, seed=5)
+    table = tmp_path / "inputs.bin"
+    np.column_stack([inputs[n] for n in inputs_of(md)]).astype("<f8").tofile(table)
+    in_arg = ",".join(str(vr[n]) for n in inputs_of(md)) + "@" + table.name
+    out_arg = ",".join(str(vr[o]) for o in real_outs)
+    env = {**os.environ, "WINEPREFIX": str(tmp_path / "wineprefix"), "WINEDEBUG": "-all"}
+    worst = {}
+    for strategy in STRATEGIES.values():
+        args = [str(n_steps), repr(H), "1", unzipped, f"{vr['strategy']}={strategy}", in_arg, out_arg]
+        runs = []
+        for cmd in ([str(harness)], [wine, str(exe)]):
+            run = subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=600, cwd=tmp_path,
+                                 env=env)
+            assert run.returncode == 0, f"{cmd[0]}: exit status {run.returncode}\n{run.stderr[-3000:]}"
+            rows = np.array([[float(x) for x in line.split(",")[3:]] for line in run.stdout.splitlines()])
+            assert rows.shape == (n_steps, len(inputs) + len(real_outs))
+            runs.append(rows)
+        linux, win = runs
+        assert np.array_equal(win[:, :len(inputs)], linux[:, :len(inputs)])  # the same inputs, bit for bit
+        worst[strategy] = rel_error(win[:, len(inputs):], linux[:, len(inputs):])
+        assert np.max(np.abs(linux[:, len(inputs) + real_outs.index("voltage")])) > 0  # the law acted
+    print(f"win64 under wine vs linux64, worst output error / peak per strategy: {worst}")
+    assert max(worst.values()) <= REL_TOL
 
 
 def test_linux_binary_exports_every_fmi2_function_and_nothing_else(native_fmu, tmp_path):
