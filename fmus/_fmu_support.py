@@ -230,6 +230,13 @@ def _loaded_fmu_library(slave) -> Optional[str]:
     return None
 
 
+def embedded_interpreter() -> bool:
+    """True when this Python was not started as a program (``python ...``) but initialised by
+    a host's C code (pythonfmu's library in a C tool, or a tool embedding Python): its original
+    command line is empty."""
+    return not getattr(sys, "orig_argv", None)
+
+
 def hook_interpreter_shutdown(slave) -> None:
     """Run pythonfmu's ``finalizePythonInterpreter()`` at process exit before its own broken exit path.
 
@@ -249,11 +256,14 @@ def hook_interpreter_shutdown(slave) -> None:
     loaded. It calls ``finalizePythonInterpreter()`` itself while everything is alive, so the
     static destructor and the destructor both find an empty pointer. The library is made
     non-unloadable (``RTLD_NODELETE``; glibc keeps it loaded anyway, for its unique symbols), so
-    the handler's address stays valid after the host's ``dlclose``. In a Python host the call
-    only joins pythonfmu's idle thread (Python was not started by the library). Linux only;
-    never raises (a missing library or function leaves the exit path as it was).
+    the handler's address stays valid after the host's ``dlclose`` (and no later ``dlclose``
+    runs the broken path early). Only in an embedded interpreter (a C host): a Python host keeps
+    its ``dlclose`` (a process that loads hundreds of extracted copies, an ensemble, would keep
+    each mapped) and calls ``finalizePythonInterpreter()`` itself after ``fmi2FreeInstance``
+    (``cosim.fmi_host.release_pythonfmu_state``). Linux only; never raises (a missing library
+    or function leaves the exit path as it was).
     """
-    if not sys.platform.startswith("linux") or os.environ.get(NO_EXIT_HOOK_ENV):
+    if not sys.platform.startswith("linux") or os.environ.get(NO_EXIT_HOOK_ENV) or not embedded_interpreter():
         return
     try:
         path = _loaded_fmu_library(slave)
