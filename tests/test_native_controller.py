@@ -708,6 +708,13 @@ def test_win64_binary_under_wine_agrees_with_the_linux_binary(native_fmu, harnes
         assert np.max(np.abs(linux[:, len(inputs) + real_outs.index("voltage")])) > 0  # the law acted
     print(f"win64 under wine vs linux64, worst output error / peak per strategy: {worst}")
     assert max(worst.values()) <= REL_TOL
+    # the README's Limits quote the figure CI measured, to its printed digits
+    import re
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    quoted = re.search(r"not\s+bit-identical,\s+every\s+output\s+within\s+(\S+)\s+of\s+its\s+peak", readme)
+    assert quoted and max(worst.values()) > 0
+    assert quoted.group(1) == f"{max(worst.values()):.1e}"
 
 
 def test_linux_binary_exports_every_fmi2_function_and_nothing_else(native_fmu, tmp_path):
