@@ -14,12 +14,23 @@ import os
 import subprocess
 import sys
 import textwrap
+import zipfile
 from pathlib import Path
 
 import pytest
 
+from cosim import cli, ensemble, ground_motions, tune
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = Path(sys.executable).with_name("mr-cosim")
+DATA = ROOT / "cosim" / "data"
+#: what the checkout ships, read from its data folders (a file added there is run here too)
+SCENARIOS = sorted(p.stem for p in (DATA / "scenarios").glob("*.toml"))
+ENSEMBLES = sorted(p.stem for p in (DATA / "ensembles").glob("*.toml"))
+STUDIES = sorted(p.stem for p in (DATA / "studies").glob("*.toml"))
+RECORDS = ["elcentro", "elcentro-peer", *ground_motions.RECORDS]
+#: every command of mr-cosim, each run below (test_every_command_is_covered)
+COMMANDS = {"build", "validate", "run", "compare", "hysteresis", "ssp", "ensemble", "tune"}
 
 
 def installed_package_dir():
@@ -32,7 +43,7 @@ def installed_package_dir():
 PKG = installed_package_dir()
 pytestmark = [pytest.mark.skipif(not SCRIPT.is_file() or PKG is None or PKG.resolve() == (ROOT / "cosim").resolve(),
                                  reason="the package is not installed (non-editable) in this environment"),
-              pytest.mark.slow]  # about a minute: each case starts the command afresh
+              pytest.mark.slow]  # about three minutes: each case starts the command afresh
 
 
 def mr_cosim(*args, cwd: Path, timeout=300):
@@ -46,8 +57,16 @@ def test_it_is_the_installed_package():
     assert "site-packages" in str(PKG) or "dist-packages" in str(PKG)
 
 
-@pytest.mark.parametrize("name", ["default", "random", "kanai_tajimi", "peer_record", "passive_on", "lugre_plant",
-                                  "jacobi"])
+def test_every_command_is_covered():
+    sub = next(a for a in cli.make_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
+    assert set(sub.choices) == COMMANDS
+
+
+def test_the_shipped_lists_are_there():
+    assert "default" in SCENARIOS and ENSEMBLES == ["default"] and STUDIES == ["default"]
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
 def test_every_shipped_scenario_runs_on_the_compiled_backend(name, tmp_path):
     out = mr_cosim("run", name, "--backend", "compiled", "--out", str(tmp_path / "out"), cwd=tmp_path)
     assert "wrote" in out
@@ -55,7 +74,7 @@ def test_every_shipped_scenario_runs_on_the_compiled_backend(name, tmp_path):
     assert data["run"]["backend"] == "compiled"
 
 
-@pytest.mark.parametrize("record", ["taft1952", "lomaprieta1989", "chichi1999", "northridge1994"])
+@pytest.mark.parametrize("record", RECORDS)
 def test_every_shipped_record_runs(record, tmp_path):
     scen = tmp_path / "s.toml"
     scen.write_text(textwrap.dedent(f"""
@@ -70,17 +89,51 @@ def test_every_shipped_record_runs(record, tmp_path):
     assert (tmp_path / "out" / "s.csv").stat().st_size > 1000
 
 
-def test_build_and_validate(tmp_path):
-    mr_cosim("build", "--out", str(tmp_path / "fmus"), cwd=tmp_path)
-    out = mr_cosim("validate", str(tmp_path / "fmus"), cwd=tmp_path)
-    assert out.count("0 problems") == 4
+@pytest.fixture(scope="module")
+def installed_fmus(tmp_path_factory):
+    """The FMUs the installed command builds, --native included (the C sources are package data)."""
+    tmp = tmp_path_factory.mktemp("installed_build")
+    mr_cosim("build", "--native", "--out", str(tmp / "fmus"), cwd=tmp)
+    return tmp / "fmus"
 
 
-def test_the_shipped_ensemble_spec(tmp_path):
-    # the shipped spec by name (package data): 40 samples x 7 strategies on the compiled loop
-    out = mr_cosim("ensemble", "default", "--backend", "compiled", "--workers", "1", "--out", str(tmp_path / "e"),
+def test_build_and_validate(installed_fmus, tmp_path):
+    assert sorted(p.stem for p in installed_fmus.glob("*.fmu")) == [
+        "GroundTable", "MRController", "MRControllerNative", "MRDamper", "ShearFrame"]
+    out = mr_cosim("validate", str(installed_fmus), cwd=tmp_path)
+    assert out.count("0 problems") == 5
+
+
+def test_compare_on_a_short_scenario(tmp_path):
+    scen = tmp_path / "short.toml"
+    scen.write_text('[simulation]\nbackend = "compiled"\nduration_s = 2.0\n', encoding="utf-8")
+    mr_cosim("compare", str(scen), "--out", str(tmp_path / "c"), cwd=tmp_path)
+    data = json.loads((tmp_path / "c" / "compare.json").read_text(encoding="utf-8"))
+    assert data
+    assert (tmp_path / "c" / "fig5_elcentro.png").stat().st_size > 1000
+
+
+def test_hysteresis(installed_fmus, tmp_path):
+    mr_cosim("hysteresis", "--fmus", str(installed_fmus), "--out", str(tmp_path / "h"), cwd=tmp_path)
+    assert json.loads((tmp_path / "h" / "hysteresis.json").read_text(encoding="utf-8"))
+    assert (tmp_path / "h" / "hysteresis.png").stat().st_size > 1000
+
+
+def test_ssp(installed_fmus, tmp_path):
+    mr_cosim("ssp", str(tmp_path / "b.ssp"), "--fmus", str(installed_fmus), cwd=tmp_path)
+    with zipfile.ZipFile(tmp_path / "b.ssp") as zf:
+        names = set(zf.namelist())
+    assert "SystemStructure.ssd" in names
+    assert sum(n.endswith(".fmu") for n in names) == 4
+
+
+@pytest.mark.parametrize("name", ENSEMBLES)
+def test_the_shipped_ensemble_spec(name, tmp_path):
+    # the shipped spec by name (package data): default, 40 samples x 7 strategies on the compiled loop
+    samples = ensemble.load_spec(name).samples
+    out = mr_cosim("ensemble", name, "--backend", "compiled", "--workers", "1", "--out", str(tmp_path / "e"),
                    cwd=tmp_path, timeout=600)
-    assert "40 samples (40 new)" in out
+    assert f"{samples} samples ({samples} new)" in out
     assert (tmp_path / "e" / "summary.md").is_file()
 
 
@@ -110,6 +163,17 @@ def test_tune_on_a_tiny_spec(tmp_path):
     """), encoding="utf-8")
     out = mr_cosim("tune", str(spec), "--workers", "1", "--out", str(tmp_path / "t"), cwd=tmp_path)
     assert "| passive | tuned |" in out
+    assert (tmp_path / "t" / "best_parameters.toml").is_file()
+
+
+@pytest.mark.parametrize("name", STUDIES)
+def test_the_shipped_study_spec_runs_on_a_tiny_budget(name, tmp_path):
+    # the smallest budget the spec allows (2 x its population): every phase, held-out ensemble included
+    budget = 2 * tune.load_study(name).population
+    out = mr_cosim("tune", name, "--budget", str(budget), "--workers", "1", "--out", str(tmp_path / "t"), cwd=tmp_path,
+                   timeout=600)
+    for strategy in ("passive", "clipped-optimal", "adaptive"):
+        assert f"| {strategy} | tuned |" in out
     assert (tmp_path / "t" / "best_parameters.toml").is_file()
 
 
