@@ -246,10 +246,11 @@ def hook_interpreter_shutdown(slave) -> None:
     calls ``finalizePythonInterpreter()``, which assigns that destroyed pointer again: it
     decrements a count inside the freed block (valgrind: "Invalid read ... in
     finalizePythonInterpreter ... inside a block of size 128 free'd" by the exit handlers). The
-    freed block's malloc links are corrupted and the next ``free`` aborts the host ("free():
-    corrupted unsorted chunks"); in our runs the next one is in the ``libgfortran`` that scipy
-    bundles (its unit table, freed by its own destructor), hence only the FMUs that import scipy
-    abort, but the corruption is the same in all.
+    freed block's malloc links are corrupted and a later ``free`` aborts the host ("free():
+    corrupted unsorted chunks"). In our C-host runs that ``free`` is in the ``libgfortran``
+    that scipy bundles (its unit table, freed by its own destructor): the FMUs that import scipy
+    (ShearFrame, MRController) aborted every time, the others exited 0 by luck, with the same
+    invalid access.
 
     Exit handlers run in the reverse order of their registration: one registered here, while
     an instance is created, runs before the static destructor registered when the library was

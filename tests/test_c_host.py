@@ -183,20 +183,21 @@ def test_instantiate_free_and_instantiate_again(harness, built, references, name
 @pytest.mark.slow
 def test_the_exit_bug_is_real_and_the_hook_removes_it(harness, built):
     """valgrind (deterministic, unlike the abort itself): with the FMU's exit hook off, the
-    library's destructor reads the freed block in finalizePythonInterpreter; with it, not."""
+    library's destructor reads the freed block in finalizePythonInterpreter; with it, not. The
+    bug is pythonfmu's, not scipy's: GroundTable, which imports neither numpy nor scipy (and
+    exits 0 without the hook), shows the same invalid access."""
     if shutil.which("valgrind") is None:
         pytest.skip("valgrind not installed (Debian package valgrind; .ci/run installs it when it can)")
     env = host_env()
 
-    def reports(hook: bool):
+    def reports(name: str, hook: bool):
         e = dict(env)
         if not hook:
             e[NO_EXIT_HOOK_ENV] = "1"
-        proc, _ = run_host(harness, built, ["ShearFrame"], env=e, steps=20,
-                           wrapper=("valgrind", "--error-exitcode=0"))
+        proc, _ = run_host(harness, built, [name], env=e, steps=20, wrapper=("valgrind", "--error-exitcode=0"))
         return proc.returncode, proc.stderr.count("finalizePythonInterpreter")
 
-    rc, with_hook = reports(True)
+    rc, with_hook = reports("ShearFrame", True)
     assert rc == 0 and with_hook == 0
-    _, without_hook = reports(False)
-    assert without_hook > 0
+    assert reports("ShearFrame", False)[1] > 0
+    assert reports("GroundTable", False)[1] > 0
