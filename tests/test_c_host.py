@@ -9,7 +9,8 @@ every double exactly): the same Python code on the same numpy, so they must be b
 
 Cases: each FMU alone; every FMU at once in one process (the controller twice); each FMU
 instantiated, freed and instantiated again in one process (library unloaded and loaded again
-in between). Under wine: MRControllerNative.fmu's win64 DLL against its linux64 binary.
+in between). MRControllerNative.fmu's win64 DLL under wine, in the same host built for win64:
+tests/test_native_controller.py.
 """
 
 from __future__ import annotations
