@@ -30,7 +30,7 @@ ENSEMBLES = sorted(p.stem for p in (DATA / "ensembles").glob("*.toml"))
 STUDIES = sorted(p.stem for p in (DATA / "studies").glob("*.toml"))
 RECORDS = ["elcentro", "elcentro-peer", *ground_motions.RECORDS]
 #: every command of mr-cosim, each run below (test_every_command_is_covered)
-COMMANDS = {"build", "validate", "run", "compare", "hysteresis", "ssp", "ensemble", "tune"}
+COMMANDS = {"build", "validate", "run", "compare", "hysteresis", "ssp", "ensemble", "tune", "identify"}
 
 
 def installed_package_dir():
@@ -111,6 +111,31 @@ def test_compare_on_a_short_scenario(tmp_path):
     data = json.loads((tmp_path / "c" / "compare.json").read_text(encoding="utf-8"))
     assert data
     assert (tmp_path / "c" / "fig5_elcentro.png").stat().st_size > 1000
+
+
+def test_identify_then_run_with_the_identified_damper(tmp_path):
+    # a 4 s synthetic LuGre record at 3 kHz, stroke in mm, written by the installed package
+    code = textwrap.dedent("""
+        import sys
+        from cosim import identify
+        from fmus.damper import mr_damper_models as dm
+        syn = identify.synthetic_record(dm.PRESETS["lugre_fit_spencer"], duration_s=4.0, rate_hz=3000.0)
+        identify.write_csv(sys.argv[1], {"t": syn["time_s"], "D": syn["displacement_m"], "Y": syn["voltage_V"],
+                                         "F": syn["force_N"]}, {"D": 1e-3})
+    """)
+    data = tmp_path / "rig.csv"
+    subprocess.run([sys.executable, "-c", code, str(data)], check=True, cwd=tmp_path,
+                   env={**os.environ, "PYTHONPATH": ""}, timeout=120)
+    out = tmp_path / "id"
+    mr_cosim("identify", str(data), "--model", "lugre", "--out", str(out),
+             "--columns", "time=t,displacement=D:mm,voltage=Y:V,force=F:N", cwd=tmp_path)
+    result = json.loads((out / "identified.json").read_text(encoding="utf-8"))
+    assert result["model"] == "lugre"
+    scen = out / "mine.toml"
+    scen.write_text('[simulation]\nbackend = "compiled"\nduration_s = 1.0\n[damper]\nparameters_file = "damper.toml"\n'
+                    '[controller]\nparameters_file = "controller_initial.toml"\n', encoding="utf-8")
+    mr_cosim("run", str(scen), "--out", str(tmp_path / "r"), cwd=tmp_path)
+    assert any((tmp_path / "r").iterdir())
 
 
 def test_hysteresis(installed_fmus, tmp_path):
