@@ -210,7 +210,7 @@ def model_description(n_stories: int) -> str:
             '    <Category name="logStatusError" description="Illegal calls, invalid parameters"/>',
             '    <Category name="logStatusFatal" description="Unrecoverable errors"/>',
             '  </LogCategories>',
-            f'  <DefaultExperiment startTime="0.0" stepSize="{ctl.DEFAULT_STEP_S!r}"/>',
+            f'  <DefaultExperiment startTime="0.0" stepSize="{fmi.DEFAULT_STEP_S!r}"/>',
             '  <ModelVariables>']
     for i, s in enumerate(table):
         variability = s.variability.name

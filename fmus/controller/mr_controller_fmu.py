@@ -16,7 +16,6 @@ from fmus import _fmu_support as fmi
 from fmus.controller import mr_controller_laws as law
 from fmus.structure import shear_frame_models as sfm
 
-DEFAULT_STEP_S = 1e-3
 
 DAMPER_NAMES = ("sigma_a", "sigma_0", "a0", "sigma_2", "sigma_b")
 DAMPER_UNITS = ("N/m", "N/(m.V)", "1/m", "N.s/m", "N.s/(m.V)")
@@ -329,4 +328,4 @@ class MRController(Fmi2Slave):
 
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})
-        return fmi.finish_model_description(root, self.table, DEFAULT_STEP_S)
+        return fmi.finish_model_description(root, self.table, fmi.DEFAULT_STEP_S)

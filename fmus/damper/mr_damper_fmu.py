@@ -16,7 +16,6 @@ from fmus.damper import mr_damper_models as dm
 
 MODEL_LUGRE = 1
 MODEL_BOUC_WEN = 2
-DEFAULT_STEP_S = 1e-3
 
 # (FMU name, dataclass field, unit, description)
 LUGRE_PARAMETERS = (
@@ -198,4 +197,4 @@ class MRDamper(Fmi2Slave):
 
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})
-        return fmi.finish_model_description(root, self.table, DEFAULT_STEP_S)
+        return fmi.finish_model_description(root, self.table, fmi.DEFAULT_STEP_S)

@@ -16,7 +16,6 @@ from pythonfmu import Fmi2Slave
 from fmus import _fmu_support as fmi
 from fmus.ground import ground_table as gt
 
-DEFAULT_STEP_S = 1e-3
 
 
 def variable_table() -> list:
@@ -112,4 +111,4 @@ class GroundTable(Fmi2Slave):
 
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})
-        return fmi.finish_model_description(root, self.table, DEFAULT_STEP_S)
+        return fmi.finish_model_description(root, self.table, fmi.DEFAULT_STEP_S)

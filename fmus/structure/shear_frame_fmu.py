@@ -12,7 +12,6 @@ from pythonfmu import Fmi2Slave
 from fmus import _fmu_support as fmi
 from fmus.structure import shear_frame_models as sfm
 
-DEFAULT_STEP_S = 1e-3
 
 
 def variable_table(n_stories: int) -> list:
@@ -131,4 +130,4 @@ class ShearFrame(Fmi2Slave):
 
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})
-        return fmi.finish_model_description(root, self.table, DEFAULT_STEP_S)
+        return fmi.finish_model_description(root, self.table, fmi.DEFAULT_STEP_S)
