@@ -394,18 +394,18 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
     from fmus.damper import mr_damper_models as dm
 
     from .direct import make_direct_unit
-    from .master import _count_steps
+    from .master import count_steps
 
     check_system(sim)
     if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
         raise ValueError(f"decimation = {decimation!r}: must be an integer >= 1")
     h = sim.step_size_s
     n = sim.n_stories
-    n_steps = _count_steps(duration_s, h)
-    ground = np.ascontiguousarray(np.asarray(sim._ground_samples(n_steps), dtype=float))
+    n_steps = count_steps(duration_s, h)
+    ground = np.ascontiguousarray(np.asarray(sim.ground_samples(n_steps), dtype=float))
     clock = [0.0]
     units = {name: make_direct_unit(model, name, n, clock) for name, model in sim.models.items()}
-    names = sim._record_names(units, record)
+    names = sim.record_names(units, record)
     run = PreparedRun(sim, units, names, n_steps, decimation, ground)
     r = run.struct
     for inst, unit in units.items():
@@ -584,7 +584,7 @@ def result_of(run: PreparedRun, data: np.ndarray):
     import datetime
 
     started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-    return run.sim._result(run.names, data, run.n_steps, run.decimation, started, run.wall_s, run.wall_s, {})
+    return run.sim.make_result(run.names, data, run.n_steps, run.decimation, started, run.wall_s, run.wall_s, {})
 
 
 def fallback_warning() -> str:

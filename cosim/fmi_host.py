@@ -178,6 +178,11 @@ class FmuInstance:
     def output_names(self) -> list[str]:
         return [v.name for v in self.model_description.modelVariables if v.causality == "output"]
 
+    @property
+    def freed(self) -> bool:
+        """True once :meth:`free` has run."""
+        return self._freed
+
     def free(self) -> None:
         """Terminate (if it was instantiated) and free the instance; safe to call twice."""
         if self._freed:

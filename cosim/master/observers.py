@@ -1,0 +1,181 @@
+"""Observers: what reads the system during a run and never writes to it.
+
+* :class:`TimeSeriesObserver`: the recorded rows, ``ground.acceleration`` first, then instance
+  by instance, in one flat ``array('d')`` (reordered to the requested column order at the end);
+* :class:`ProgressObserver`: calls the user's ``progress(k, n_steps)`` every
+  :data:`PROGRESS_EVERY_STEPS` steps and once at the end.
+
+The algorithms call the observers' operations at the steps they are due; the checks of whether
+one is due stay in the loops (an integer comparison a step), so observing costs nothing on the
+steps where nothing is observed.
+"""
+
+from __future__ import annotations
+
+import array
+from typing import Callable, Mapping, Optional, Sequence
+
+import numpy as np
+
+from .system import GROUND_ACCELERATION
+
+__all__ = ["PROGRESS_EVERY_STEPS", "TimeSeriesObserver", "ProgressObserver"]
+
+#: The progress callback is called every this many steps (and once at the end).
+PROGRESS_EVERY_STEPS = 1000
+
+
+class TimeSeriesObserver:
+    """The recorded signals of one run.
+
+    Parameters
+    ----------
+    names : sequence of str
+        The columns asked for, ``instance.variable`` (``ground.acceleration`` included or not).
+    decimation : int
+        Record every ``decimation``-th step.
+
+    Attributes
+    ----------
+    layout : list of str
+        The columns in the order they are appended to :attr:`rows`.
+    rows : array.array
+        The recorded values, row after row.
+    """
+
+    def __init__(self, names: Sequence[str], decimation: int = 1):
+        self.names = list(names)
+        self.decimation = decimation
+        self.record_ground = GROUND_ACCELERATION in self.names
+        self.layout = [GROUND_ACCELERATION] if self.record_ground else []
+        self.rows = array.array("d")
+
+    def instance_variables(self, inst: str) -> list:
+        """The recorded variables of instance ``inst``, in the requested order.
+
+        Parameters
+        ----------
+        inst : str
+            Instance name.
+
+        Returns
+        -------
+        list of str
+            Variable names (without the instance).
+        """
+        return [n.split(".", 1)[1] for n in self.names if n.split(".", 1)[0] == inst]
+
+    def readers(self, units: Mapping[str, object]) -> list:
+        """One reader per instance with recorded variables (appending them adds to the layout).
+
+        Parameters
+        ----------
+        units : mapping
+            Instance name -> unit.
+
+        Returns
+        -------
+        list of callable
+            ``read() -> list`` per instance, in the layout's order.
+        """
+        out = []
+        for inst, unit in units.items():
+            vs = self.instance_variables(inst)
+            if vs:
+                out.append(unit.reader(vs))
+                self.layout += [f"{inst}.{v}" for v in vs]
+        return out
+
+    def read_and_record_op(self, reader, slots, rec_idx, val, inst, union):
+        """One instance's read of connected and recorded outputs in one call.
+
+        The connected outputs (the first ``len(slots)`` values, contiguous cache slots) go to
+        the value cache, the recorded ones are appended to the row. Used by the Jacobi order,
+        whose recorded rows are its ordinary reads.
+
+        Parameters
+        ----------
+        reader : callable
+            A unit's reader of ``union``.
+        slots : sequence of int
+            Contiguous cache indices of the connected outputs.
+        rec_idx : sequence of int
+            Positions in ``union`` of the recorded variables.
+        val : list
+            The value cache.
+        inst : str
+            Instance name.
+        union : sequence of str
+            The variables ``reader`` reads.
+
+        Returns
+        -------
+        callable
+            ``op()``.
+        """
+        from .manipulators import gather
+
+        a = slots[0] if slots else 0
+        b = a + len(slots)
+        pick = gather(rec_idx) if rec_idx else (lambda v: ())
+        extend = self.rows.extend
+        self.layout += [f"{inst}.{union[i]}" for i in rec_idx]
+
+        def op():
+            vals = reader()
+            val[a:b] = vals[:b - a]
+            extend(pick(vals))
+
+        return op
+
+    def table(self, n_steps: int) -> np.ndarray:
+        """The recorded rows as a 2-D array in the requested column order.
+
+        Parameters
+        ----------
+        n_steps : int
+            Steps of the run (for the row count when nothing but time is recorded).
+
+        Returns
+        -------
+        ndarray, shape (rows, len(names))
+        """
+        width = len(self.layout)
+        n_rows = len(range(0, n_steps + 1, self.decimation))
+        data = np.frombuffer(self.rows, dtype=float).reshape(-1, width) if width else np.zeros((n_rows, 0))
+        perm = [self.layout.index(n) for n in self.names]
+        return np.ascontiguousarray(data[:, perm])
+
+
+class ProgressObserver:
+    """Reports progress to a callback.
+
+    Parameters
+    ----------
+    callback : callable or None
+        ``callback(k, n_steps)``; None: no reports.
+    n_steps : int
+        Steps of the run.
+    """
+
+    every = PROGRESS_EVERY_STEPS
+
+    def __init__(self, callback: Optional[Callable[[int, int], None]], n_steps: int):
+        self.callback = callback
+        self.n_steps = n_steps
+
+    def __call__(self, k: int) -> None:
+        """Report step ``k``.
+
+        Parameters
+        ----------
+        k : int
+            The step just reached.
+        """
+        if self.callback is not None:
+            self.callback(k, self.n_steps)
+
+    def done(self) -> None:
+        """Report the end of the run."""
+        if self.callback is not None:
+            self.callback(self.n_steps, self.n_steps)
