@@ -12,9 +12,10 @@ recording every output (what `mr-cosim compare` does) and recording nothing but 
 
 ``--baseline REV`` also times the master of git revision REV (its ``cosim`` package, exported
 with ``git archive`` into a temporary folder and imported under another name) on the same FMUs,
-interleaved with the current master repeat by repeat, and prints the median ratio current /
-baseline of the FMU path: a restructuring of the master is "no slower" when it is <= 1 within
-the spread of the repeats.
+paired with the current master repeat by repeat (which of the two runs first alternates), and
+prints both medians, both best times and the median ratio current / baseline of the pairs: a
+restructuring of the master is "no slower" when the ratio is <= 1 within the spread of the
+repeats.
 """
 
 import argparse
@@ -81,25 +82,28 @@ def main():
             fmu_t, dir_t, ratios, base_t, vs_base = [], [], [], [], []
             if base is not None:
                 one_run(s, paths, "fmu", record, base)
-            for _ in range(args.repeats):
+            for i in range(args.repeats):
+                if base is not None and i % 2:  # baseline first on odd repeats: drift cancels
+                    tb, _ = one_run(s, paths, "fmu", record, base)
                 tf, dur = one_run(s, paths, "fmu", record)
+                if base is not None:
+                    if not i % 2:
+                        tb, _ = one_run(s, paths, "fmu", record, base)
+                    base_t.append(tb)
+                    vs_base.append(tf / tb)
                 td, _ = one_run(s, paths, "direct", record)
                 fmu_t.append(tf)
                 dir_t.append(td)
                 ratios.append(tf / td)
-                if base is not None:
-                    tb, _ = one_run(s, paths, "fmu", record, base)
-                    base_t.append(tb)
-                    vs_base.append(tf / tb)
             mf, md = statistics.median(fmu_t), statistics.median(dir_t)
             print(f"{label:<14}{mf:>9.3f}{md:>12.3f}{dur / mf:>9.1f}{dur / md:>12.1f}{statistics.median(ratios):>12.2f}"
                   f"{1e6 * mf / round(dur / 1e-3):>13.1f}")
             if base is not None:
                 mb = statistics.median(base_t)
-                results.append((label, mf, mb, statistics.median(vs_base), min(vs_base), max(vs_base)))
-        for label, mf, mb, r, lo, hi in results:
-            print(f"{label:<14} FMU path, this master {mf:.3f} s, {args.baseline} {mb:.3f} s: "
-                  f"ratio {r:.3f} (repeats {lo:.3f}-{hi:.3f})")
+                results.append((label, mf, mb, min(fmu_t), min(base_t), statistics.median(vs_base)))
+        for label, mf, mb, bf, bb, r in results:
+            print(f"{label:<14} FMU path: this master median {mf:.3f} s (best {bf:.3f}), {args.baseline} median "
+                  f"{mb:.3f} s (best {bb:.3f}); median ratio of the paired runs {r:.3f}")
         print(f"(simulated {dur:.2f} s = {round(dur / 1e-3)} steps per run; targets: RTF >= 10, FMU/direct <= 1.5)")
 
 

@@ -29,7 +29,6 @@ from bench_fmu_dostep import bench  # noqa: E402
 from cosim import build, native  # noqa: E402
 from cosim import scenario as sc  # noqa: E402
 
-STRATEGIES = (("passive", 1), ("adaptive", 2), ("clipped-optimal", 3))
 
 
 def main():
@@ -49,7 +48,7 @@ def main():
         print("1. fmi2DoStep through fmpy [us] (median over repeats of the per-step median)")
         print(f"{'strategy':<17}{'Python doStep':>14}{'C doStep':>10}{'ratio':>7}{'Python step':>13}"
               f"{'C step':>8}{'ratio':>7}")
-        for label, code in STRATEGIES:
+        for label, code in sc.STRATEGIES.items():
             per = {"py": ([], []), "c": ([], [])}
             for _ in range(args.repeats):
                 for key, path in (("py", py), ("c", c)):
@@ -65,7 +64,7 @@ def main():
         base = sc.Scenario(name="default")
         print(f"{'strategy':<17}{'Python ctl [s]':>15}{'C ctl [s]':>11}{'RTF Python':>12}{'RTF C':>7}{'speed-up':>10}"
               f"{'C/direct':>10}")
-        for label, _ in STRATEGIES:
+        for label, _ in sc.STRATEGIES.items():
             s = base.replace(controller={"strategy": label})
             paths_py = {p.stem: p for p in folder.glob("*.fmu")}
             paths_c = {**paths_py, "MRController": c}

@@ -32,7 +32,9 @@ from xml.sax.saxutils import quoteattr
 
 import fmus
 from fmus import _fmu_support as fmi
+from fmus.constants import DEFAULT_STEP_S
 from fmus.controller import mr_controller_fmu as ctl
+from fmus.controller import mr_controller_laws as law
 
 MODEL_IDENTIFIER = "MRControllerNative"
 NATIVE_DIR = Path(fmus.__file__).resolve().parent / "controller_native"
@@ -210,7 +212,7 @@ def model_description(n_stories: int) -> str:
             '    <Category name="logStatusError" description="Illegal calls, invalid parameters"/>',
             '    <Category name="logStatusFatal" description="Unrecoverable errors"/>',
             '  </LogCategories>',
-            f'  <DefaultExperiment startTime="0.0" stepSize="{fmi.DEFAULT_STEP_S!r}"/>',
+            f'  <DefaultExperiment startTime="0.0" stepSize="{DEFAULT_STEP_S!r}"/>',
             '  <ModelVariables>']
     for i, s in enumerate(table):
         variability = s.variability.name
@@ -250,6 +252,51 @@ def c_compiler() -> Optional[str]:
         if candidate and shutil.which(candidate):
             return shutil.which(candidate)
     return None
+
+
+def law_constants() -> str:
+    """The constants of ``mrc_law.h`` that the Python law defines: the strategy codes and the
+    identification test's design step, amplitude and frequency.
+
+    Returns
+    -------
+    str
+        C ``#define`` lines (doubles written as Python's shortest round-trip repr, which a C
+        compiler reads back to the same double).
+    """
+    lines = [f"/* from fmus/controller/mr_controller_laws.py: STRATEGIES and the constants of"
+             f" balanced_coordinate_scale */"]
+    for name, code in law.STRATEGIES.items():
+        lines.append(f"#define MRC_STRATEGY_{name.upper().replace('-', '_')} {code}")
+    lines.append(f"#define MRC_STRATEGY_DEFAULT {law.ControllerConfig.strategy}")
+    for macro, value in (("MRC_DESIGN_STEP_S", law.DESIGN_STEP_S),
+                         ("MRC_BALANCE_AMPLITUDE_M", law.BALANCE_AMPLITUDE_M),
+                         ("MRC_BALANCE_FREQUENCY_HZ", law.BALANCE_FREQUENCY_HZ)):
+        lines.append(f"#define {macro} {float(value)!r}")
+    return "\n".join(lines) + "\n"
+
+
+def update_law_header(check: bool = False) -> bool:
+    """Write :func:`law_constants` into the generated block of ``src/mrc_law.h``.
+
+    Parameters
+    ----------
+    check : bool
+        Only compare; write nothing.
+
+    Returns
+    -------
+    bool
+        True if the header was (or, with ``check``, would be) changed.
+    """
+    from .generated import replace_block
+
+    path = NATIVE_DIR / "src" / "mrc_law.h"
+    old = path.read_text(encoding="utf-8")
+    new = replace_block(old, "law constants", law_constants(), style="c")
+    if new != old and not check:
+        path.write_text(new, encoding="utf-8")
+    return new != old
 
 
 def write_sources(dest: Path, n_stories: int) -> list[Path]:

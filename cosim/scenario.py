@@ -70,10 +70,13 @@ except ModuleNotFoundError:  # Python < 3.11
 
 import numpy as np
 
+from fmus.constants import DEFAULT_STEP_S
+from fmus.controller.mr_controller_laws import STRATEGIES
+from fmus.damper.mr_damper_models import V_MAX_SPENCER_V
+
 from . import ground_motions as gm
 from .master import BACKENDS, ORDERS
 
-STRATEGIES = {"passive": 1, "adaptive": 2, "clipped-optimal": 3}
 SOURCES = ("elcentro", "elcentro-peer") + tuple(gm.RECORDS) + ("at2", "csv", "band-limited", "kanai-tajimi")
 
 
@@ -83,7 +86,7 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class Simulation:
-    step_s: float = 1e-3
+    step_s: float = DEFAULT_STEP_S
     duration_s: float = 0.0
     order: str = "gauss-seidel"
     backend: str = "fmu"
@@ -103,7 +106,7 @@ class Structure:
 class Damper:
     enabled: bool = True
     preset: str = "spencer1997"
-    v_max_V: float = 2.25
+    v_max_V: float = V_MAX_SPENCER_V
     parameters: dict = field(default_factory=dict)
 
 

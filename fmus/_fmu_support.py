@@ -35,12 +35,11 @@ from xml.etree.ElementTree import Element, SubElement
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
+from .constants import DEFAULT_STEP_S
+
 #: Model metadata of every FMU (modelDescription.xml); VERSION follows the package's version.
 AUTHOR = "mr-cosim developers"
 VERSION = "0.1.0"
-#: Default communication step [s] of every FMU (``DefaultExperiment``) and of the master
-#: (DESIGN.md section 4): the one definition, imported everywhere else.
-DEFAULT_STEP_S = 1e-3
 LICENSE = "MIT"
 
 # SI base-unit exponents of every unit our FMUs use (FMI 2.0 <BaseUnit> attributes).

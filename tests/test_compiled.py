@@ -29,7 +29,6 @@ from cosim.master import CoSimulation
 pytestmark = pytest.mark.skipif(native.c_compiler() is None and not compiled.available(),
                                 reason="no C compiler: the compiled backend cannot be built here")
 
-STRATEGIES = ("passive", "adaptive", "clipped-optimal")
 #: the controller's outputs that come from its online identification (eqs 4-6)
 IDENTIFICATION = ("damper_estimate", "estimated_force", "identification_error", "observer_state")
 
@@ -81,13 +80,13 @@ def test_every_shipped_scenario_is_bit_identical_to_direct(name):
 
 @pytest.mark.parametrize("stories", [3, 10])
 @pytest.mark.parametrize("preset", ["spencer1997", "lugre_fit_spencer"])
-@pytest.mark.parametrize("strategy", STRATEGIES)
+@pytest.mark.parametrize("strategy", list(sc.STRATEGIES))
 def test_bit_identical_for_every_strategy_plant_and_size(strategy, preset, stories):
     direct, comp = both(scenario(strategy, preset, stories, duration=3.0))
     assert bit_identical(direct, comp)
 
 
-@pytest.mark.parametrize("strategy", STRATEGIES)
+@pytest.mark.parametrize("strategy", list(sc.STRATEGIES))
 def test_jacobi_order_is_bit_identical(strategy):
     direct, comp = both(scenario(strategy, "lugre_fit_spencer", order="jacobi", duration=3.0))
     assert bit_identical(direct, comp)
@@ -116,7 +115,7 @@ def _peak_rel(a, b, names, upto=None):
 
 @pytest.mark.parametrize("preset", ["spencer1997", "lugre_fit_spencer"])
 @pytest.mark.parametrize("stories", [3, 10])
-@pytest.mark.parametrize("strategy", STRATEGIES)
+@pytest.mark.parametrize("strategy", list(sc.STRATEGIES))
 def test_plain_c_products_meet_the_issue_tolerances(strategy, preset, stories):
     """Without numpy's BLAS the products round differently; the issue's bounds still hold."""
     s = scenario(strategy, preset, stories)  # the whole El Centro record
@@ -140,7 +139,7 @@ def test_plain_c_products_meet_the_issue_tolerances(strategy, preset, stories):
 
 # -- the batch entry point --------------------------------------------------------------------------
 def test_batch_equals_single_runs_and_hands_back_failures():
-    good = [scenario(st, duration=1.0).replace(simulation={"backend": "compiled"}) for st in STRATEGIES]
+    good = [scenario(st, duration=1.0).replace(simulation={"backend": "compiled"}) for st in sc.STRATEGIES]
     bad = good[1].replace(ground_motion={"amplitude_scale": 1e9})  # drives the Bouc-Wen damper too fast
     out = experiments.run_scenarios(good[:2] + [bad] + good[2:])
     assert isinstance(out[2], FmuCallError)

@@ -42,7 +42,6 @@ from fmus.controller import mr_controller_laws as ctl_law
 
 H = 1e-3
 CLOSED_LOOP = {"structure": "ShearFrame", "damper": "MRDamper", "controller": "MRController"}
-STRATEGIES = {"passive": 1, "adaptive": 2, "clipped-optimal": 3}
 #: the issue's requirement: every output within 1e-9 of its peak over the run
 REL_TOL = 1e-9
 
@@ -93,7 +92,7 @@ def recorded_inputs():
                                          "ground_acceleration", "damper_force"]
              + [f"absolute_acceleration[{i}]" for i in (1, 2, 3)]]
     out = {}
-    for strategy, code in STRATEGIES.items():
+    for strategy, code in ctl_law.STRATEGIES.items():
         sim = master.CoSimulation(CLOSED_LOOP, ground=quake(), backend="direct",
                                   parameters={"controller": {"strategy": code}})
         res = sim.run(3.0, record=names)
@@ -123,9 +122,9 @@ def random_inputs(n_steps, seed, scale=1.0):
 # ---------------------------------------------------------------------------------------------
 # equivalence on recorded input sequences
 # ---------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("strategy", list(STRATEGIES))
+@pytest.mark.parametrize("strategy", list(ctl_law.STRATEGIES))
 def test_recorded_closed_loop_inputs_give_the_same_outputs(recorded_inputs, fmu_paths, native_fmu, strategy):
-    params = {"strategy": STRATEGIES[strategy]}
+    params = {"strategy": ctl_law.STRATEGIES[strategy]}
     inputs = recorded_inputs[strategy]
     outs_py, py = replay(fmu_paths["MRController"], inputs, params)
     outs_c, c = replay(native_fmu, inputs, params)
@@ -151,10 +150,10 @@ VARIANTS = {
 }
 
 
-@pytest.mark.parametrize("strategy", list(STRATEGIES))
+@pytest.mark.parametrize("strategy", list(ctl_law.STRATEGIES))
 @pytest.mark.parametrize("variant", list(VARIANTS))
 def test_random_inputs_and_parameter_variants_give_the_same_outputs(fmu_paths, native_fmu, strategy, variant):
-    params = {"strategy": STRATEGIES[strategy], **VARIANTS[variant]}
+    params = {"strategy": ctl_law.STRATEGIES[strategy], **VARIANTS[variant]}
     inputs = random_inputs(1500, seed=7)
     outs, py = replay(fmu_paths["MRController"], inputs, params)
     _, c = replay(native_fmu, inputs, params)
@@ -205,14 +204,14 @@ ROBUST_VARIANTS = {
 ROBUST_NAMES = ("identification.dead_zone", "identification.leakage", "identification.gain_margin")
 
 
-@pytest.mark.parametrize("strategy", list(STRATEGIES))
+@pytest.mark.parametrize("strategy", list(ctl_law.STRATEGIES))
 @pytest.mark.parametrize("variant", list(ROBUST_VARIANTS))
 def test_robust_modifications_give_the_same_outputs(recorded_inputs, fmu_paths, native_fmu, strategy, variant):
     """Dead zone, leakage and gain margin in C and Python, on the recorded closed-loop inputs
     and on random inputs: bit-identical for passive and adaptive (the C code repeats the Python
     arithmetic), within 1e-9 for clipped-optimal (its Kalman design is a second implementation);
     and each variant did change the outputs (the term acted)."""
-    params = {"strategy": STRATEGIES[strategy], **HAND_TUNED, **ROBUST_VARIANTS[variant]}
+    params = {"strategy": ctl_law.STRATEGIES[strategy], **HAND_TUNED, **ROBUST_VARIANTS[variant]}
     plain = {k: v for k, v in params.items() if k not in ROBUST_NAMES}
     for inputs in (recorded_inputs[strategy], random_inputs(1500, seed=11)):
         outs, py = replay(fmu_paths["MRController"], inputs, params)
@@ -269,7 +268,7 @@ def test_robust_modifications_in_the_compiled_closed_loop():
 # ---------------------------------------------------------------------------------------------
 # the closed loop through our master
 # ---------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("strategy", list(STRATEGIES))
+@pytest.mark.parametrize("strategy", list(ctl_law.STRATEGIES))
 def test_closed_loop_through_the_master_is_the_same(fmu_paths, native_fmu, strategy):
     record = ["structure.absolute_acceleration[1]", "structure.absolute_acceleration[3]", "damper.force",
               "controller.voltage", "controller.command_force", "controller.damper_estimate.a0",
@@ -278,7 +277,7 @@ def test_closed_loop_through_the_master_is_the_same(fmu_paths, native_fmu, strat
     for ctl in (fmu_paths["MRController"], native_fmu):
         paths = {**fmu_paths, "MRController": ctl}
         sim = master.CoSimulation(CLOSED_LOOP, ground=quake(), fmu_paths=paths,
-                                  parameters={"controller": {"strategy": STRATEGIES[strategy]}})
+                                  parameters={"controller": {"strategy": ctl_law.STRATEGIES[strategy]}})
         res = sim.run(3.0, record=record)
         runs.append(np.column_stack([res[n] for n in record]))
     # the adaptive loop amplifies a last-bit difference ~tenfold every 0.25 s (test_ssp.py):

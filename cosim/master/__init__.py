@@ -42,7 +42,7 @@ Any failed FMI call stops the run with :class:`~cosim.fmi_host.FmuCallError` nam
 the FMI function and the simulated time; every instance is terminated and freed in all cases.
 """
 
-from fmus._fmu_support import DEFAULT_STEP_S
+from fmus.constants import DEFAULT_STEP_S
 
 from .manipulators import INPUT_NOISE_BAND_HZ
 from .observers import PROGRESS_EVERY_STEPS

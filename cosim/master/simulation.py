@@ -22,7 +22,7 @@ from typing import Callable, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
-from fmus._fmu_support import DEFAULT_STEP_S
+from fmus.constants import DEFAULT_STEP_S
 
 from ..direct import DIRECT_MODELS, make_direct_unit
 from .algorithms import ALGORITHMS

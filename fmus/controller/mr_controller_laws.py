@@ -33,6 +33,7 @@ from typing import Optional, Sequence
 import numpy as np
 from scipy import linalg
 
+from ..constants import DEFAULT_STEP_S
 from ..damper import mr_damper_models as dm
 from ..structure import shear_frame_models as sfm
 
@@ -41,6 +42,7 @@ __all__ = [
     "STRATEGY_ADAPTIVE",
     "STRATEGY_CLIPPED_OPTIMAL",
     "STRATEGY_NAMES",
+    "STRATEGIES",
     "DESIGN_STEP_S",
     "ControllerConfig",
     "validate_step_size",
@@ -59,16 +61,19 @@ __all__ = [
 STRATEGY_PASSIVE = 1
 STRATEGY_ADAPTIVE = 2
 STRATEGY_CLIPPED_OPTIMAL = 3
-#: Strategy code -> name (the FMU's enumeration).
-STRATEGY_NAMES = {
-    STRATEGY_PASSIVE: "passive",
-    STRATEGY_ADAPTIVE: "adaptive",
-    STRATEGY_CLIPPED_OPTIMAL: "clipped_optimal",
+#: The strategies by the names scenarios and the command line use -> the FMU's ``strategy``
+#: code: the one table (the native header's codes are generated from it, cosim/native.py).
+STRATEGIES = {
+    "passive": STRATEGY_PASSIVE,
+    "adaptive": STRATEGY_ADAPTIVE,
+    "clipped-optimal": STRATEGY_CLIPPED_OPTIMAL,
 }
+#: Strategy code -> name (the FMU's enumeration, as identifiers).
+STRATEGY_NAMES = {code: name.replace("-", "_") for name, code in STRATEGIES.items()}
 
-#: The project's default communication step [s] (DESIGN.md sec 4); the defaults below are
-#: chosen to satisfy every discrete step-size limit at this step with a margin of 2.
-DESIGN_STEP_S = 1e-3
+#: The step [s] the defaults below are designed for: the project's default communication step
+#: (DESIGN.md sec 4); they satisfy every discrete step-size limit at this step with a margin of 2.
+DESIGN_STEP_S = DEFAULT_STEP_S
 
 
 # --------------------------------------------------------------------------------------------

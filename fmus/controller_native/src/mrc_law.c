@@ -9,9 +9,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define MRC_DESIGN_STEP_S 1e-3
-#define MRC_BALANCE_AMPLITUDE_M 0.015
-#define MRC_BALANCE_FREQUENCY_HZ 2.5
 #define MRC_PI 3.141592653589793
 
 /* ---------------------------------------------------------------------------------------- */

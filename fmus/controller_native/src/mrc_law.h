@@ -16,9 +16,16 @@
 
 #include <stddef.h>
 
+/* BEGIN GENERATED: law constants (mr-cosim docs) */
+/* from fmus/controller/mr_controller_laws.py: STRATEGIES and the constants of balanced_coordinate_scale */
 #define MRC_STRATEGY_PASSIVE 1
 #define MRC_STRATEGY_ADAPTIVE 2
 #define MRC_STRATEGY_CLIPPED_OPTIMAL 3
+#define MRC_STRATEGY_DEFAULT 2
+#define MRC_DESIGN_STEP_S 0.001
+#define MRC_BALANCE_AMPLITUDE_M 0.015
+#define MRC_BALANCE_FREQUENCY_HZ 2.5
+/* END GENERATED: law constants */
 
 /* Every setting of the law: the fields of ControllerConfig that the FMU exposes. */
 typedef struct {
