@@ -444,7 +444,7 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
         except ValueError as exc:
             raise cu.step_error(0.0, f"step rejected: {exc}") from exc
         table = ctl_fmu.variable_table(n)
-        values = cu._param_values
+        values = cu.parameter_values
         real = np.array([float(values.get(s.name, s.start)) for s in table])
         ints = np.array([int(values.get(s.name, s.start)) if s.type == "Integer" else 0 for s in table],
                         dtype=np.intc)

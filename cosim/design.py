@@ -100,7 +100,21 @@ def identification_diagnostics(result, lower: Sequence[float], upper: Sequence[f
     return {"variation_per_s": tv, "at_bound": at, "force_nrmse": nrmse}
 
 
-def _bounds(base: sc.Scenario, params: Mapping) -> tuple:
+def bounds(base: sc.Scenario, params: Mapping) -> tuple:
+    """The projection bounds of the damper estimates of a design.
+
+    Parameters
+    ----------
+    base : Scenario
+        The scenario (its stories and controller parameters).
+    params : mapping
+        The design's MRController parameters (FMU names), over the scenario's.
+
+    Returns
+    -------
+    tuple of list
+        ``(lower, upper)``, five values each (``damper_lower.*``, ``damper_upper.*``).
+    """
     from fmus.controller import mr_controller_fmu as ctl
 
     start = {v.name: v.start for v in ctl.variable_table(base.structure.stories) if v.causality == "parameter"}
@@ -160,7 +174,7 @@ def evaluate_many(base: sc.Scenario, strategy: str, parameter_sets: Sequence[Map
     out = []
     it = iter(ex.run_scenarios(scenarios))  # a failed run is handed back: it scores inf
     for params in parameter_sets:
-        lower, upper = _bounds(base, params)
+        lower, upper = bounds(base, params)
         per, total, error = {}, 0.0, ""
         for label, _m in motions:
             got = next(it)

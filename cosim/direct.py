@@ -75,7 +75,7 @@ class DirectUnit:
 
     Args:
         name: instance name (used in every error message).
-        table: the FMU's variable table (``fmus._fmu_support.VarSpec`` list, value-reference
+        table: the FMU's variable table (``fmus.fmu_support.VarSpec`` list, value-reference
             order), read once for names, causality, type, start values and dependencies.
         clock: one-element list holding the current communication time (set by the master);
             only read to name the time in error messages of getters and setters.
@@ -97,6 +97,16 @@ class DirectUnit:
         self.messages: list[str] = []
 
     # -- errors ------------------------------------------------------------------------------
+    @property
+    def parameter_values(self) -> dict:
+        """The current parameter values, by FMU name (start values until set).
+
+        Returns
+        -------
+        dict of str to float or int
+        """
+        return self._param_values
+
     def _error(self, function: str, time: Optional[float], detail: str, status: int = _DISCARD) -> FmuCallError:
         self.messages.append(detail)
         return FmuCallError(self.name, function, time, status, self.messages[-3:])

@@ -96,6 +96,7 @@ from . import metrics
 from . import scenario as sc
 
 __all__ = [
+    "connect",
     "RESULTS_FILE",
     "EnsembleError",
     "EnsembleSpec",
@@ -640,7 +641,7 @@ def read_results(path: Path, repair: bool = False) -> tuple[dict | None, dict]:
 def append_jsonl(fh, obj) -> None:
     """Append one JSON line to an open results file and make it durable (flush + fsync): what
     :func:`read_jsonl` reads back after a crash."""
-    fh.write(json.dumps(obj, separators=(",", ":"), default=ex._jsonable) + "\n")
+    fh.write(json.dumps(obj, separators=(",", ":"), default=ex.jsonable) + "\n")
     fh.flush()
     os.fsync(fh.fileno())
 
@@ -653,7 +654,28 @@ def _check_header(path: Path, header: dict | None, spec_hash: str) -> None:
 
 
 # -- the run --------------------------------------------------------------------------------------
-def _connect(scheduler: str | None, workers: int | None, connect_timeout_s: float):
+def connect(scheduler: str | None, workers: int | None, connect_timeout_s: float):
+    """A Dask client: to a running scheduler, or to a local cluster started here.
+
+    Parameters
+    ----------
+    scheduler : str or None
+        Scheduler address; None: a local cluster.
+    workers : int or None
+        Workers of the local cluster (default: the number of CPUs); not with ``scheduler``.
+    connect_timeout_s : float
+        How long to wait for a scheduler [s].
+
+    Returns
+    -------
+    tuple
+        ``(client, cluster)``; ``cluster`` is None for a remote scheduler.
+
+    Raises
+    ------
+    EnsembleError
+        Naming the command-line option for a bad value or a failed connection.
+    """
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -697,7 +719,7 @@ def run_ensemble(spec: EnsembleSpec, out_dir, *, scheduler: str | None = None, w
     if not todo:
         return {"path": path, "done": len(rows), "new": 0, "rows": rows}
     backend = spec.resolved_backend()
-    client, cluster = _connect(scheduler, workers, connect_timeout_s)
+    client, cluster = connect(scheduler, workers, connect_timeout_s)
     futures = []
     try:
         bundle_key = None
@@ -933,7 +955,7 @@ def boxplots(spec: EnsembleSpec, rows: dict, out_dir) -> list:
         return files
     for key, title, fname in (("peak_abs_accel_m_per_s2", "Peak absolute acceleration", "boxplot_peak_accel.png"),
                               ("rms_abs_accel_m_per_s2", "RMS absolute acceleration", "boxplot_rms_accel.png")):
-        fig = figures._new_figure((4.0 * n, 4.8), figures.DPI)
+        fig = figures.new_figure((4.0 * n, 4.8), figures.DPI)
         axes = fig.subplots(1, n, sharey=True, squeeze=False)[0]
         shown = [s for s in spec.strategies if s != "uncontrolled"] or list(spec.strategies)
         for i, ax in enumerate(axes):
@@ -945,5 +967,5 @@ def boxplots(spec: EnsembleSpec, rows: dict, out_dir) -> list:
             ax.grid(True, axis="y", alpha=0.3)
         axes[0].set_ylabel(f"{title.lower()} [m/s2]")
         fig.suptitle(f"{title}, ensemble {spec.name} ({len(ok)} samples, plant {spec.plant})")
-        files.append(figures._save(fig, out_dir / fname))
+        files.append(figures.save_figure(fig, out_dir / fname))
     return files

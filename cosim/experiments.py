@@ -260,13 +260,30 @@ def compare(base: sc.Scenario, out_dir: Path, fmu_paths: dict, progress: Optiona
     payload = {"scenario": base.to_dict(), "random_motion": RANDOM_MOTION, "versions": package_versions(),
                "cases": [{"motion": c.motion, "case": c.key, "label": c.label, "summary": c.summary,
                           "criteria": c.criteria} for c in results]}
-    (out_dir / "compare.json").write_text(json.dumps(payload, indent=2, default=_jsonable), encoding="utf-8")
+    (out_dir / "compare.json").write_text(json.dumps(payload, indent=2, default=jsonable), encoding="utf-8")
     files.append(out_dir / "compare.json")
     files += _compare_figures(results, out_dir, n)
     return {"cases": results, "files": files, "table": format_table(header, rows)}
 
 
-def _jsonable(obj):
+def jsonable(obj):
+    """The JSON value of a numpy scalar, array or tuple (``json.dumps(..., default=jsonable)``).
+
+    Parameters
+    ----------
+    obj : object
+        What ``json`` cannot write itself.
+
+    Returns
+    -------
+    object
+        A Python number or list.
+
+    Raises
+    ------
+    TypeError
+        For any other type (a bug to see, not to hide as a string).
+    """
     if isinstance(obj, (np.floating, np.integer)):
         return obj.item()
     if isinstance(obj, np.ndarray):

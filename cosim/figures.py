@@ -37,6 +37,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 __all__ = [
+    "new_figure",
+    "save_figure",
     "DPI",
     "FIG5_SIZE_IN",
     "LOOPS_SIZE_IN",
@@ -79,7 +81,20 @@ def _check_path(path) -> Path:
     return p
 
 
-def _new_figure(figsize, dpi):
+def new_figure(figsize, dpi):
+    """A matplotlib figure with the Agg canvas, size and resolution checked.
+
+    Parameters
+    ----------
+    figsize : tuple of float
+        Width and height [in], finite and > 0.
+    dpi : float
+        Resolution [dots per inch], finite and > 0.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     w, h = (float(v) for v in figsize)
     if not (math.isfinite(w) and math.isfinite(h) and w > 0 and h > 0):
         raise ValueError(f"figsize = {figsize!r} in: both must be finite and > 0")
@@ -91,7 +106,21 @@ def _new_figure(figsize, dpi):
     return fig
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
+    """Write ``fig`` as PNG at its own resolution (the folder is created).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : Path
+        Destination file.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, format="png", dpi=fig.dpi)
     return path
@@ -178,7 +207,7 @@ def fig5_bars(results: Mapping[str, Mapping], path, title: str, *, figsize=None,
                                  f"must have {n_floors}, as the first strategy")
             values[name, key] = arr
 
-    fig = _new_figure(figsize or FIG5_SIZE_IN, dpi)
+    fig = new_figure(figsize or FIG5_SIZE_IN, dpi)
     axes = fig.subplots(1, 2)
     names = list(results)
     n_s = len(names)
@@ -199,7 +228,7 @@ def fig5_bars(results: Mapping[str, Mapping], path, title: str, *, figsize=None,
     if title:
         fig.suptitle(title)
     _outside_legend(fig)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _strategy_colors(names):
@@ -253,7 +282,7 @@ def time_histories(times, series: Mapping[str, np.ndarray], path, title: str, yl
                              "as the first strategy")
         data[name] = (t, y)
 
-    fig = _new_figure(figsize or time_histories_size_in(n_floors), dpi)
+    fig = new_figure(figsize or time_histories_size_in(n_floors), dpi)
     axes = np.atleast_1d(fig.subplots(n_floors, 1, sharex=True, squeeze=False)[:, 0])
     colors = _strategy_colors(list(series))
     for row, ax in enumerate(axes):
@@ -267,7 +296,7 @@ def time_histories(times, series: Mapping[str, np.ndarray], path, title: str, yl
     if title:
         fig.suptitle(title)
     _outside_legend(fig)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -329,7 +358,7 @@ def parameter_convergence(time, estimates: Mapping[str, np.ndarray],
 
     n_rows = len(groups)
     default = (CONVERGENCE_SIZE_IN[0], 0.8 + CONVERGENCE_SIZE_IN[1] * n_rows)
-    fig = _new_figure(figsize or default, dpi)
+    fig = new_figure(figsize or default, dpi)
     axes = fig.subplots(n_rows, 1, sharex=True, squeeze=False)[:, 0]
     for ax, (group, lines) in zip(axes, groups.items()):
         for short, ratio, ref_kind in lines:
@@ -346,7 +375,7 @@ def parameter_convergence(time, estimates: Mapping[str, np.ndarray],
     axes[-1].set_xlabel("time [s]")
     if title:
         fig.suptitle(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -394,7 +423,7 @@ def force_velocity_loops(loops, path, title: str, predicted=None, *, figsize=Non
                          "measured loop")
     n_panels = 1 if model is None else 2
     default = LOOPS_SIZE_IN if n_panels == 2 else (7.2, LOOPS_SIZE_IN[1])
-    fig = _new_figure(figsize or default, dpi)
+    fig = new_figure(figsize or default, dpi)
     axes = fig.subplots(1, n_panels, sharex=True, sharey=True, squeeze=False)[0]
     colors = list(_strategy_colors(range(len(measured))).values())  # by index: labels may repeat
 
@@ -420,4 +449,4 @@ def force_velocity_loops(loops, path, title: str, predicted=None, *, figsize=Non
     if title:
         fig.suptitle(title)
     _outside_legend(fig)
-    return _save(fig, path)
+    return save_figure(fig, path)

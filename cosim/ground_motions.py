@@ -37,6 +37,7 @@ import scipy.linalg
 import scipy.signal
 
 __all__ = [
+    "record_csv_text",
     "STANDARD_GRAVITY_M_PER_S2",
     "UNIT_FACTORS_TO_M_PER_S2",
     "CSV_TIME_STEP_REL_TOL",
@@ -883,3 +884,22 @@ def _rms_factor(x, rms):
     if current == 0.0:  # only if every kept bin was zero: not reachable with Gaussian draws
         raise ValueError("the generated noise is identically zero; cannot scale it to rms")
     return rms / current
+
+
+def record_csv_text(ground_motion) -> str:
+    """The GroundTable FMU's record file for a ground motion.
+
+    Parameters
+    ----------
+    ground_motion : GroundMotion
+        The record (its step, samples, name and source are written).
+
+    Returns
+    -------
+    str
+        The CSV text ``fmus.ground.ground_table.format_record_csv`` writes.
+    """
+    from fmus.ground import ground_table as gt
+
+    return gt.format_record_csv(float(ground_motion.dt_s), [float(a) for a in ground_motion.accel_m_per_s2],
+                                getattr(ground_motion, "name", ""), getattr(ground_motion, "source", ""))

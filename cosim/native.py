@@ -31,7 +31,7 @@ from typing import Optional, Sequence
 from xml.sax.saxutils import quoteattr
 
 import fmus
-from fmus import _fmu_support as fmi
+from fmus import fmu_support as fmi
 from fmus.constants import DEFAULT_STEP_S
 from fmus.controller import mr_controller_fmu as ctl
 from fmus.controller import mr_controller_laws as law

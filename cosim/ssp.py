@@ -48,6 +48,7 @@ from xml.etree import ElementTree as ET
 
 from fmus.ground import ground_table as gt
 
+from .ground_motions import record_csv_text
 from .master import GROUND, INTERCHANGEABLE_MODELS, Connection
 
 __all__ = [
@@ -152,12 +153,6 @@ def read_fmu_interface(fmu_path) -> FmuInterface:
 # ---------------------------------------------------------------------------------------------
 # The GroundTable FMU with its record
 # ---------------------------------------------------------------------------------------------
-def record_csv_text(ground_motion) -> str:
-    """The GroundTable record file for a :class:`~cosim.ground_motions.GroundMotion`."""
-    return gt.format_record_csv(float(ground_motion.dt_s), [float(a) for a in ground_motion.accel_m_per_s2],
-                                getattr(ground_motion, "name", ""), getattr(ground_motion, "source", ""))
-
-
 def with_record(fmu_path, ground_motion, dest) -> Path:
     """Copy a GroundTable FMU to ``dest`` with ``resources/ground_motion.csv`` set to the record.
 

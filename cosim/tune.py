@@ -518,7 +518,7 @@ def optimize(bounds: Sequence[tuple], evaluate_batch: Callable[[list], list], bu
 # The study
 # ---------------------------------------------------------------------------------------------
 def _connect(scheduler, workers):
-    from .ensemble import _connect as connect
+    from .ensemble import connect
 
     return connect(scheduler, workers, 10.0)
 

@@ -1,6 +1,6 @@
 """Facts shared by every FMU and by the master, each defined here once.
 
-No FMI and no pythonfmu here: the physics modules, the FMU wiring (``_fmu_support``) and the
+No FMI and no pythonfmu here: the physics modules, the FMU wiring (``fmu_support``) and the
 master (``cosim.master``) import these names.
 """
 

@@ -281,7 +281,7 @@ def test_terminate_and_free_after_discarded_step(all_paths, unzipped, name):
         fmu.fmu.terminate = lambda: None  # free() below must not terminate a second time
     finally:
         fmu.free()
-    assert fmu._freed
+    assert fmu.freed
     SUMMARY[name, "terminate + free after discard", "ok"] += 1
 
 

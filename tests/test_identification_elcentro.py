@@ -46,7 +46,7 @@ def test_shipped_identification_predicts_no_worse_than_frozen_and_settles(strate
     identified = run(strategy, extra, {})
     frozen = run(strategy, extra, experiments.FROZEN_GAINS)
     a, f = nrmse_after(identified), nrmse_after(frozen)
-    d = design.identification_diagnostics(identified, *design._bounds(sc.Scenario(), {}))
+    d = design.identification_diagnostics(identified, *design.bounds(sc.Scenario(), {}))
     with capsys.disabled():
         print(f"\n{strategy} (shipped defaults): force prediction NRMSE after 2 s of El Centro: identified "
               f"{a:.3f}, frozen {f:.3f}; estimate variation {d['variation_per_s']:.3f} 1/s, at a bound "

@@ -402,7 +402,7 @@ def test_fmu_error_mid_run_names_instance_function_time_and_frees(fmu_paths, qua
     assert "ground_acceleration" in str(e) and "t = 0.5 s" in str(e)
     assert len(sim.last_units) == 2 and all(u.freed for u in sim.last_units)
     if backend == "fmu":
-        assert all(u.inst._freed for u in sim.last_units)  # FmuInstance itself says freed
+        assert all(u.inst.freed for u in sim.last_units)  # FmuInstance itself says freed
     # no leak or broken state: the same system runs again in this process
     sim.ground = quake
     res = sim.run(0.2)

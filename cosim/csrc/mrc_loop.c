@@ -355,7 +355,7 @@ static int build_controller(loop_t *L) {
     return 0;
 }
 
-/* CoSimulation._run_gauss_seidel on the benchmark system */
+/* cosim/master/algorithms.py, GaussSeidel, on the benchmark system */
 static int run_gauss_seidel(loop_t *L) {
     mrc_run *r = L->r;
     const int n = L->n;
@@ -387,7 +387,7 @@ static int run_gauss_seidel(loop_t *L) {
     return 0;
 }
 
-/* CoSimulation._run_jacobi on the benchmark system */
+/* cosim/master/algorithms.py, Jacobi, on the benchmark system */
 static int run_jacobi(loop_t *L) {
     mrc_run *r = L->r;
     const int n = L->n;

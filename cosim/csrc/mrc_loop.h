@@ -3,7 +3,7 @@
  *
  * The structure, the damper and the coupling are C ports of the Python physics
  * (fmus/structure/shear_frame_models.py, fmus/damper/mr_damper_models.py) and of the master's
- * two orders (cosim/master.py), written to repeat the Python arithmetic operation for operation;
+ * two orders (cosim/master/algorithms.py), written to repeat the Python arithmetic operation for operation;
  * the controller is the C99 law of MRControllerNative.fmu (fmus/controller_native/src/mrc_law.c).
  * What Python computes once per run (the discrete structure matrices from scipy's expm, the
  * clipped-optimal gain from scipy's Riccati solvers, the ground samples, every parameter check)

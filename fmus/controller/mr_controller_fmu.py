@@ -12,7 +12,7 @@ import math
 
 from pythonfmu import Fmi2Slave
 
-from fmus import _fmu_support as fmi
+from fmus import fmu_support as fmi
 from fmus.controller import mr_controller_laws as law
 from fmus.structure import shear_frame_models as sfm
 

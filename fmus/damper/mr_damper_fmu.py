@@ -11,7 +11,7 @@ import math
 
 from pythonfmu import Fmi2Slave
 
-from fmus import _fmu_support as fmi
+from fmus import fmu_support as fmi
 from fmus.damper import mr_damper_models as dm
 
 MODEL_LUGRE = 1

@@ -13,7 +13,7 @@ of ``t_k+1``, as our master's own ground source provides it.
 
 from pythonfmu import Fmi2Slave
 
-from fmus import _fmu_support as fmi
+from fmus import fmu_support as fmi
 from fmus.ground import ground_table as gt
 
 

@@ -9,7 +9,7 @@ import functools
 
 from pythonfmu import Fmi2Slave
 
-from fmus import _fmu_support as fmi
+from fmus import fmu_support as fmi
 from fmus.structure import shear_frame_models as sfm
 
 

@@ -157,7 +157,7 @@ static void set_start_values(Instance *c) {
 }
 
 /* "<name> = <value> <unit>: must be <rule>" if variable i's value breaks its declared range
- * (VarSpec.range_violation in fmus/_fmu_support.py). */
+ * (VarSpec.range_violation in fmus/fmu_support.py). */
 static int range_violation(const Instance *c, int i, char *msg, size_t len) {
     const mrc_var *d = &MRC_VARS[i];
     int ok;
