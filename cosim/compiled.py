@@ -440,7 +440,7 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
         cu = units["controller"]
         config = cu.checked_config()
         try:
-            law.validate_step_size(config, h)
+            ctl_fmu.check_step_size(config, h, n)
         except ValueError as exc:
             raise cu.step_error(0.0, f"step rejected: {exc}") from exc
         table = ctl_fmu.variable_table(n)

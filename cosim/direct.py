@@ -319,15 +319,7 @@ class DirectMRDamper(DirectUnit):
         }
 
     def _build(self) -> None:
-        w, dm, p = self._wiring, self._dm, self._param_values
-        model = p["model"]
-        if model == w.MODEL_LUGRE:
-            params = dm.params_from_dict("lugre", {f: p[n] for n, f, _, _ in w.LUGRE_PARAMETERS})
-        elif model == w.MODEL_BOUC_WEN:
-            params = dm.params_from_dict("bouc_wen", {f: p[n] for n, f, _, _ in w.BOUC_WEN_PARAMETERS})
-        else:
-            raise ValueError(f"model = {model!r}: must be {w.MODEL_LUGRE} (LuGre) or {w.MODEL_BOUC_WEN} (Bouc-Wen)")
-        self.damper = dm.make_damper(params, p["v_max"])
+        self.damper = self._wiring.damper_from_parameters(self._param_values.__getitem__)
         self._dirty = True
 
     def _eval_force(self) -> None:
@@ -442,19 +434,7 @@ class DirectMRController(DirectUnit):
         self._checked_h = None
 
     def _config(self):
-        import dataclasses
-
-        w, p, n = self._wiring, self._param_values, self.n_stories
-        kwargs = {"strategy": p["strategy"]}
-        for name, field, _, _ in w.SCALARS:
-            kwargs[field] = p[name]
-        for names, field, _, _ in w.VECTORS:
-            kwargs[field] = tuple(p[nm] for nm in names)
-        floors = range(1, n + 1)
-        kwargs["nominal_masses_kg"] = tuple(p[f"nominal.mass[{i}]"] for i in floors)
-        kwargs["nominal_stiffnesses_N_per_m"] = tuple(p[f"nominal.stiffness[{i}]"] for i in floors)
-        kwargs["nominal_damping_N_s_per_m"] = tuple(p[f"nominal.damping[{i}]"] for i in floors)
-        return dataclasses.replace(w.default_config(n), **kwargs)
+        return self._wiring.config_from_parameters(self._param_values.__getitem__, self.n_stories)
 
     def _build(self) -> None:
         self.law = self._law_mod.MRControllerLaw(self._config(), self.n_stories)
@@ -540,7 +520,7 @@ class DirectMRController(DirectUnit):
                     raise self.input_error(t, j, x)
             if h != self._checked_h:
                 try:
-                    law.validate_step_size(self.law.config, h)
+                    self._wiring.check_step_size(self.law.config, h, self.n_stories)
                 except ValueError as exc:
                     raise self._error("fmi2DoStep", t, f"step rejected: {exc}") from exc
                 self._checked_h = h

@@ -172,6 +172,144 @@ def default_config(n_stories: int) -> "law.ControllerConfig":
         structure_upper_bounds=law.projection_band(theta, law.STRUCTURE_BAND)[1])
 
 
+#: Two-parameter rules and step limits of the law's messages, in the FMU's names (longest first).
+_RULE_PHRASES = (
+    ("0 <= L <= 1/sigma_1", "0 <= identification.L <= 1/identification.sigma_1"),
+    ("0 <= lambda2 < 2", "0 <= identification.lambda2 < 2"),
+    ("0 < gain_margin <= 1", "0 < identification.gain_margin <= 1"),
+    ("sum(Gamma_diag)", "sum(identification.Gamma)"),
+    ("dt_s * max(Gamma_diag)", "h * max(identification.Gamma)"),
+    ("dt_s * Gamma_trace_max", "h * sum(identification.Gamma) (the trace cap of eq 6)"),
+    ("dt_s * leakage_per_s", "h * identification.leakage"),
+    ("dt_s * kappa", "h * reference.kappa"),
+    ("2 m1_min", "2 structure_lower[5]"),
+    ("Reduce Gamma_diag", "Reduce identification.Gamma"),
+    ("Reduce kappa", "Reduce reference.kappa"),
+    ("limit dt_s <", "limit h <"),
+)
+
+
+def _config_field_names(n_stories: int) -> dict:
+    """ControllerConfig field -> FMU name(s): a str, or a list for a vector field."""
+    out = {field: name for name, field, _, _ in SCALARS}
+    out.update({field: list(names) for names, field, _, _ in VECTORS})
+    floors = range(1, n_stories + 1)
+    out["nominal_masses_kg"] = [f"nominal.mass[{i}]" for i in floors]
+    out["nominal_stiffnesses_N_per_m"] = [f"nominal.stiffness[{i}]" for i in floors]
+    out["nominal_damping_N_s_per_m"] = [f"nominal.damping[{i}]" for i in floors]
+    out["strategy"] = "strategy"
+    out["a0_sensitivity"] = "identification.a0_sensitivity"
+    return out
+
+
+def fmu_message(text: str, n_stories: int = 3) -> str:
+    """A message of ``ControllerConfig`` or ``validate_step_size`` in MRController.fmu's names.
+
+    The law names its dataclass fields (``ControllerConfig.observer_gain_L``, ``dt_s``); the
+    user of the FMU, or of a scenario's ``[controller.parameters]``, set FMU variables
+    (``identification.L``, the communication step). Every field, entry and two-parameter rule
+    is rewritten to those names, e.g. ``identification.L = 1.0 m/(N s): must satisfy 0 <=
+    identification.L <= 1/identification.sigma_1 = ...``.
+
+    Parameters
+    ----------
+    text : str
+        The law's message.
+    n_stories : int
+        Stories of the FMU (the nominal structure's entries).
+
+    Returns
+    -------
+    str
+        The message in FMU names.
+    """
+    import re
+
+    names = _config_field_names(n_stories)
+
+    def field(m):
+        name, index = names.get(m.group(1)), m.group(2)
+        if name is None:
+            return m.group(0)
+        if isinstance(name, str):
+            return name
+        if index is not None:
+            return name[int(index)]
+        return f"{name[0]} .. {name[-1]}"
+
+    text = re.sub(r"ControllerConfig\.(\w+)(?:\[(\d+)\])?(?: \([^)]*\))?", field, text)
+    # the bounds by name, as the C build says them
+    text = re.sub(r"(damper|structure)_initial([.\[])([\w\]]+) = (.*?): must lie within the bounds \[",
+                  lambda m: (f"{m.group(1)}_initial{m.group(2)}{m.group(3)} = {m.group(4)}: must lie within "
+                             f"the bounds {m.group(1)}_lower{m.group(2)}{m.group(3)} .. {m.group(1)}_upper"
+                             f"{m.group(2)}{m.group(3)} = ["), text)
+    for phrase, fmu in _RULE_PHRASES:
+        text = text.replace(phrase, fmu)
+    if text.startswith("dt_s = "):
+        text = "communication step h = " + text[len("dt_s = "):]
+    return text
+
+
+def config_from_parameters(get, n_stories: int) -> "law.ControllerConfig":
+    """The law's configuration from the FMU's parameter values, checked.
+
+    Parameters
+    ----------
+    get : callable
+        ``get(fmu_name)`` -> the parameter's current value.
+    n_stories : int
+        Stories of the FMU.
+
+    Returns
+    -------
+    ControllerConfig
+
+    Raises
+    ------
+    ValueError
+        A broken rule, named in the FMU's variables (:func:`fmu_message`).
+    """
+    sensitivity = get("identification.a0_sensitivity")
+    if sensitivity not in (0, 1):
+        raise ValueError(f"identification.a0_sensitivity = {sensitivity!r}: must be 0 or 1")
+    kwargs = {"strategy": get("strategy"), "a0_sensitivity": bool(sensitivity)}
+    for name, field, _, _ in SCALARS:
+        kwargs[field] = get(name)
+    for names, field, _, _ in VECTORS:
+        kwargs[field] = tuple(get(name) for name in names)
+    floors = range(1, n_stories + 1)
+    kwargs["nominal_masses_kg"] = tuple(get(f"nominal.mass[{i}]") for i in floors)
+    kwargs["nominal_stiffnesses_N_per_m"] = tuple(get(f"nominal.stiffness[{i}]") for i in floors)
+    kwargs["nominal_damping_N_s_per_m"] = tuple(get(f"nominal.damping[{i}]") for i in floors)
+    try:
+        return dataclasses.replace(default_config(n_stories), **kwargs)
+    except ValueError as exc:
+        raise ValueError(fmu_message(str(exc), n_stories)) from None
+
+
+def check_step_size(config: "law.ControllerConfig", step_s: float, n_stories: int = 3) -> None:
+    """``law.validate_step_size`` with its message in the FMU's names.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        The law's configuration.
+    step_s : float
+        Communication step h [s].
+    n_stories : int
+        Stories of the FMU.
+
+    Raises
+    ------
+    ValueError
+        If a discrete step-size limit is broken (:func:`fmu_message`).
+    """
+    try:
+        law.validate_step_size(config, step_s)
+    except ValueError as exc:
+        raise ValueError(fmu_message(str(exc), n_stories)) from None
+
+
 def input_names(n_stories: int) -> list:
     return (["displacement[1]", "displacement[2]", "velocity[1]", "velocity[2]", "ground_acceleration",
              "damper_force"] + [f"absolute_acceleration[{i}]" for i in range(1, n_stories + 1)])
@@ -267,20 +405,7 @@ class MRController(Fmi2Slave):
         self._checked_h = None
 
     def _config(self):
-        w = self.w
-        sensitivity = w.get("identification.a0_sensitivity")
-        if sensitivity not in (0, 1):
-            raise ValueError(f"identification.a0_sensitivity = {sensitivity!r}: must be 0 or 1")
-        kwargs = {"strategy": w.get("strategy"), "a0_sensitivity": bool(sensitivity)}
-        for name, field, _, _ in SCALARS:
-            kwargs[field] = w.get(name)
-        for names, field, _, _ in VECTORS:
-            kwargs[field] = tuple(w.get(name) for name in names)
-        floors = range(1, self.n_stories + 1)
-        kwargs["nominal_masses_kg"] = tuple(w.get(f"nominal.mass[{i}]") for i in floors)
-        kwargs["nominal_stiffnesses_N_per_m"] = tuple(w.get(f"nominal.stiffness[{i}]") for i in floors)
-        kwargs["nominal_damping_N_s_per_m"] = tuple(w.get(f"nominal.damping[{i}]") for i in floors)
-        return dataclasses.replace(default_config(self.n_stories), **kwargs)
+        return config_from_parameters(self.w.get, self.n_stories)
 
     def exit_initialization_mode(self):
         def build():
@@ -295,7 +420,7 @@ class MRController(Fmi2Slave):
             return w.discard(msg)
         if step_size != self._checked_h:
             try:
-                law.validate_step_size(self.law.config, step_size)
+                check_step_size(self.law.config, step_size, self.n_stories)
             except ValueError as exc:
                 return w.discard(f"step rejected: {exc}")
             self._checked_h = step_size

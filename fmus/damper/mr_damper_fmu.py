@@ -114,6 +114,60 @@ def _variable_table() -> tuple:
     return tuple(table)
 
 
+def fmu_message(text: str) -> str:
+    """A message of ``LuGreParams`` / ``BoucWenParams`` in MRDamper.fmu's names.
+
+    The physics names its dataclass fields (``BoucWenParams.beta_per_m2``); the user of the
+    FMU, or of a scenario's ``[damper.parameters]``, set ``boucwen.beta``.
+
+    Parameters
+    ----------
+    text : str
+        The physics' message.
+
+    Returns
+    -------
+    str
+        The message in FMU names.
+    """
+    for prefix, table in (("LuGreParams.", LUGRE_PARAMETERS), ("BoucWenParams.", BOUC_WEN_PARAMETERS)):
+        for name, field, _, _ in sorted(table, key=lambda row: -len(row[1])):
+            text = text.replace(prefix + field, name)
+    return text.replace("-gamma < beta <= gamma (gamma = ", "-boucwen.gamma < boucwen.beta <= boucwen.gamma "
+                        "(boucwen.gamma = ")
+
+
+def damper_from_parameters(get):
+    """The damper model the FMU's parameter values select, checked.
+
+    Parameters
+    ----------
+    get : callable
+        ``get(fmu_name)`` -> the parameter's current value.
+
+    Returns
+    -------
+    object
+        What ``mr_damper_models.make_damper`` returns (a LuGre or a Bouc-Wen damper).
+
+    Raises
+    ------
+    ValueError
+        A broken rule, named in the FMU's variables (:func:`fmu_message`).
+    """
+    model = get("model")
+    try:
+        if model == MODEL_LUGRE:
+            params = dm.params_from_dict("lugre", {f: get(n) for n, f, _, _ in LUGRE_PARAMETERS})
+        elif model == MODEL_BOUC_WEN:
+            params = dm.params_from_dict("bouc_wen", {f: get(n) for n, f, _, _ in BOUC_WEN_PARAMETERS})
+        else:
+            raise ValueError(f"model = {model!r}: must be {MODEL_LUGRE} (LuGre) or {MODEL_BOUC_WEN} (Bouc-Wen)")
+        return dm.make_damper(params, get("v_max"))
+    except ValueError as exc:
+        raise ValueError(fmu_message(str(exc))) from None
+
+
 class MRDamper(Fmi2Slave):
     """MR damper: modified LuGre (paper) or Spencer 1997 modified Bouc-Wen (true plant)."""
 
@@ -152,17 +206,7 @@ class MRDamper(Fmi2Slave):
 
     def exit_initialization_mode(self):
         def build():
-            w = self.w
-            model = w.get("model")
-            if model == MODEL_LUGRE:
-                fields = {f: w.get(n) for n, f, _, _ in LUGRE_PARAMETERS}
-                params = dm.params_from_dict("lugre", fields)
-            elif model == MODEL_BOUC_WEN:
-                fields = {f: w.get(n) for n, f, _, _ in BOUC_WEN_PARAMETERS}
-                params = dm.params_from_dict("bouc_wen", fields)
-            else:
-                raise ValueError(f"model = {model!r}: must be {MODEL_LUGRE} (LuGre) or {MODEL_BOUC_WEN} (Bouc-Wen)")
-            self.damper = dm.make_damper(params, w.get("v_max"))
+            self.damper = damper_from_parameters(self.w.get)
 
         self.w.initialize(build)
 

@@ -169,43 +169,43 @@ int mrc_law_check_step(const mrc_law *law, double h, char *msg, size_t len) {
     double grad, leak, ref;
     char a[40], b[40];
     if (!(isfinite(h) && h > 0.0))
-        return fail(msg, len, "dt_s", h, "s", "must be finite and > 0");
+        return fail(msg, len, "communication step h", h, "s", "must be finite and > 0");
     step_limits(law, &grad, &leak, &ref);
     if (!(h < grad)) {
         double prod;
         const char *what;
         if (law->eq6) {
             prod = h * law->trace_max;
-            what = "dt_s * Gamma_trace_max";
+            what = "h * sum(identification.Gamma) (the trace cap of eq 6)";
         } else {
             prod = h * max_gamma(&law->cfg);
-            what = "dt_s * max(Gamma_diag)";
+            what = "h * max(identification.Gamma)";
         }
         mrc_repr(prod, a, sizeof a);
         mrc_repr(grad, b, sizeof b);
         {
             char rule[400];
             snprintf(rule, sizeof rule, "too large for the normalised gradient law: %s = %s must "
-                     "be < 2 (discrete stability of eq 5; limit dt_s < %s s). Reduce Gamma_diag or "
+                     "be < 2 (discrete stability of eq 5; limit h < %s s). Reduce identification.Gamma or "
                      "the step", what, a, b);
-            return fail(msg, len, "dt_s", h, "s", rule);
+            return fail(msg, len, "communication step h", h, "s", rule);
         }
     }
     if (!(h < leak)) {
         char rule[400];
         mrc_repr(h * law->cfg.leakage_per_s, a, sizeof a);
         mrc_repr(leak, b, sizeof b);
-        snprintf(rule, sizeof rule, "too large for the leakage: dt_s * leakage_per_s = %s must be "
-                 "< 1 (the leakage factor 1 - h sigma must stay in (0, 1]; limit dt_s < %s s). "
+        snprintf(rule, sizeof rule, "too large for the leakage: h * identification.leakage = %s must be "
+                 "< 1 (the leakage factor 1 - h sigma must stay in (0, 1]; limit h < %s s). "
                  "Reduce identification.leakage or the step", a, b);
-        return fail(msg, len, "dt_s", h, "s", rule);
+        return fail(msg, len, "communication step h", h, "s", rule);
     }
     if (!(h < ref)) {
         char rule[300];
         mrc_repr(ref, b, sizeof b);
-        snprintf(rule, sizeof rule, "too large for the reference controller: dt_s * kappa must be "
-                 "< 2 m1_min (limit dt_s < %s s). Reduce kappa or the step", b);
-        return fail(msg, len, "dt_s", h, "s", rule);
+        snprintf(rule, sizeof rule, "too large for the reference controller: h * reference.kappa must "
+                 "be < 2 structure_lower[5] (limit h < %s s). Reduce reference.kappa or the step", b);
+        return fail(msg, len, "communication step h", h, "s", rule);
     }
     return 0;
 }
@@ -245,7 +245,7 @@ int mrc_law_init(mrc_law *law, const mrc_config *cfg, char *msg, size_t len) {
     s1 = cfg->sigma_1_N_s_per_m;
     if (!(cfg->observer_gain_L <= 1.0 / s1)) {
         mrc_repr(1.0 / s1, b1, sizeof b1);
-        snprintf(rule, sizeof rule, "must satisfy 0 <= L <= 1/identification.sigma_1 = %s (paper "
+        snprintf(rule, sizeof rule, "must satisfy 0 <= identification.L <= 1/identification.sigma_1 = %s (paper "
                  "eq 4: the observer error rate a0|x'|(1 - L s1) + L(sa + s0 v) must stay >= 0)", b1);
         return fail(msg, len, "identification.L", cfg->observer_gain_L, "m/(N.s)", rule);
     }
