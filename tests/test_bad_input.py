@@ -14,7 +14,8 @@ automatically:
   fmi2Terminate and fmi2FreeInstance after a discarded step (setting a fixed parameter after
   initialisation: every parameter, in test_fmus_generic.py).
 
-The outcome of every case is counted per FMU and printed as a table by the last test.
+The outcome of every case that ran is counted per FMU and printed as a table after the module
+(a report; no test depends on it).
 """
 
 import collections
@@ -306,17 +307,32 @@ def test_reset_clears_a_latched_parameter_error(all_paths, unzipped, name):
 
 
 # -- summary ---------------------------------------------------------------------------------------
-def test_summary_table(all_paths, capsys):
-    """Print the case counts; every parameter case generated from the model descriptions ran."""
-    for name in MODELS:
-        if name in all_paths and any(k[0] == name and k[1] == "parameter out of range" for k in SUMMARY):
-            md = read_model_description(str(all_paths[name]))
-            expected = sum(len(out_of_range_values(v)) for v in variables(md, "parameter"))
-            ran = sum(n for k, n in SUMMARY.items() if k[0] == name and k[1] == "parameter out of range")
-            assert ran == expected, name
-    with capsys.disabled():
-        print("\n\nBad-input cases per FMU and outcome (tests/test_bad_input.py)")
-        print(f"{'FMU':<20}{'case':<34}{'outcome':<16}{'count':>6}")
-        for (fmu, kind, outcome), n in sorted(SUMMARY.items()):
-            print(f"{fmu:<20}{kind:<34}{outcome:<16}{n:>6}")
-        print(f"{'total':<70}{sum(SUMMARY.values()):>6}")
+@pytest.mark.parametrize("name", MODELS)
+def test_out_of_range_cases_cover_every_parameter(all_paths, name):
+    """The cases of test 1 cover every parameter of the model description: each Real one
+    (NaN, +-Inf, and its bounds) and each Integer one with a declared bound. Self-contained:
+    it reads only the model description, whatever other tests ran."""
+    md = read_model_description(str(model_path(all_paths, name)))
+    params = variables(md, "parameter")
+    covered = {v.name for v in params if out_of_range_values(v)}
+    expected = {v.name for v in params if v.type == "Real" or v.min is not None or v.max is not None}
+    assert covered == expected
+    for v in params:
+        labels = [label for label, _ in out_of_range_values(v)]
+        assert ("below min" in labels) == (v.min is not None) and ("above max" in labels) == (v.max is not None)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _summary_report(request):
+    """After this module: the outcome counts of the cases that ran, as a table (a report, not
+    a test: it asserts nothing and prints only what ran)."""
+    yield
+    reporter = request.config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is None or not SUMMARY:
+        return
+    reporter.write_line("")
+    reporter.write_line("Bad-input cases per FMU and outcome (tests/test_bad_input.py)")
+    reporter.write_line(f"{'FMU':<20}{'case':<34}{'outcome':<16}{'count':>6}")
+    for (fmu, kind, outcome), n in sorted(SUMMARY.items()):
+        reporter.write_line(f"{fmu:<20}{kind:<34}{outcome:<16}{n:>6}")
+    reporter.write_line(f"{'total':<70}{sum(SUMMARY.values()):>6}")

@@ -158,8 +158,8 @@ def test_bad_systems_are_rejected_with_the_variable_named(fmu_paths):
 @pytest.mark.parametrize("order", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("damper_model", [BOUC_WEN, LUGRE])
 def test_fmu_backend_equals_direct_backend(fmu_paths, quake, order, damper_model):
-    """Same physics, same order of operations: every recorded signal agrees to 1e-12 of its
-    scale (the FMU only wires; values cross the FMI boundary as doubles, unchanged)."""
+    """Same physics, same order of operations: every recorded signal is the same, bit for bit
+    (the FMU only wires; values cross the FMI boundary as doubles, unchanged)."""
     paths = need(fmu_paths, "ShearFrame", "MRDamper")
     runs = {}
     for backend in ("fmu", "direct"):
@@ -170,14 +170,14 @@ def test_fmu_backend_equals_direct_backend(fmu_paths, quake, order, damper_model
     assert a.columns == b.columns and len(a.columns) == 1 + 12 + 5
     assert np.array_equal(a.time, b.time)
     assert np.max(np.abs(b["damper.force"])) > 100.0  # the damper does work in this case
-    assert max_rel_diff(a, b, a.columns) <= 1e-12
+    assert np.array_equal(a.data, b.data)  # exact: what the documentation says
 
 
 @pytest.mark.parametrize("order", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("strategy", [law.STRATEGY_PASSIVE, law.STRATEGY_ADAPTIVE, law.STRATEGY_CLIPPED_OPTIMAL])
 def test_fmu_backend_equals_direct_backend_with_controller(fmu_paths, quake, order, strategy):
-    """Closed loop, every strategy: FMU and direct agree to 1e-12 of each signal's scale (the
-    FMUs only wire the same physics and control law; doubles cross FMI unchanged)."""
+    """Closed loop, every strategy: FMU and direct agree bit for bit (the FMUs only wire the
+    same physics and control law; doubles cross FMI unchanged)."""
     paths = need(fmu_paths, "ShearFrame", "MRDamper", "MRController")
     runs = {}
     for backend in ("fmu", "direct"):
@@ -187,7 +187,7 @@ def test_fmu_backend_equals_direct_backend_with_controller(fmu_paths, quake, ord
     a, b = runs["fmu"], runs["direct"]
     assert a.columns == b.columns
     assert np.max(b["controller.voltage"]) > 0.0
-    assert max_rel_diff(a, b, a.columns) <= 1e-12
+    assert np.array_equal(a.data, b.data)  # exact: what the documentation says
 
 
 def test_direct_backend_builds_other_story_counts():

@@ -123,5 +123,44 @@ def test_shipped_scenarios_load_and_run(name, fmu_paths):
     assert response is not None and np.all(np.isfinite(response.abs_accel_m_per_s2))
 
 
+def _selects_jacobi(result):
+    assert result.info["order"] == "jacobi" and result.info["sampled"] == []
+
+
+def _selects_lugre(result):
+    from fmus.damper import mr_damper_fmu, mr_damper_models
+
+    damper = result.info["parameters"]["damper"]
+    assert damper["model"] == mr_damper_fmu.MODEL_LUGRE
+    fit = mr_damper_models.params_to_dict(mr_damper_models.PRESETS["lugre_fit_spencer"])
+    assert {n: damper[n] for n, _, _, _ in mr_damper_fmu.LUGRE_PARAMETERS} == {
+        n: fit[f] for n, f, _, _ in mr_damper_fmu.LUGRE_PARAMETERS}
+
+
+def _selects_peer_record(result):
+    record = gm.elcentro("peer").scaled(time_scale=0.2)
+    assert result.info["ground"]["name"] == record.name and "PEER" in record.name
+    # the master samples exactly this record on its grid (not Chopra's digitisation)
+    assert np.array_equal(result["ground.acceleration"], record.at(result.time))
+    assert not np.array_equal(result["ground.acceleration"], gm.elcentro("chopra").scaled(time_scale=0.2).at(result.time))
+    assert result.info["parameters"]["controller"]["strategy"] == sc.STRATEGIES["clipped-optimal"]
+
+
+#: What each named shipped scenario selects, checked on its run (not only that it runs).
+SELECTS = {"jacobi": _selects_jacobi, "lugre_plant": _selects_lugre, "peer_record": _selects_peer_record}
+
+
+@pytest.mark.parametrize("name", sorted(SELECTS))
+def test_shipped_scenario_runs_what_it_names(name, fmu_paths):
+    """``jacobi`` runs the Jacobi order, ``lugre_plant`` the LuGre plant (the fitted preset),
+    ``peer_record`` the PEER El Centro record under clipped-optimal control (0.3 s, FMUs)."""
+    from cosim import experiments
+
+    assert set(SELECTS) <= set(sc.shipped_scenarios())
+    short = sc.load(name).replace(simulation={"duration_s": 0.3})
+    result, _ = experiments.run_scenario(short, fmu_paths)
+    SELECTS[name](result)
+
+
 def test_default_file_equals_the_built_in_default():
     assert sc.load("default").to_dict() == sc.Scenario(name="default").to_dict()
