@@ -43,6 +43,31 @@ def cmd_build(args) -> int:
     return 0
 
 
+def cmd_docs(args) -> int:
+    """Write (or ``--check``) every generated section of the checkout's documentation.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``check``: only report stale sections.
+
+    Returns
+    -------
+    int
+        0, or 1 when ``--check`` finds a stale section.
+    """
+    from . import docs
+
+    if not (docs.ROOT / "docs").is_dir():
+        raise ValueError(f"{docs.ROOT}: not a checkout of mr-cosim (no docs/); run it from the source tree")
+    changed = docs.write_all(check=args.check)
+    for path in changed:
+        print(f"{'stale' if args.check else 'wrote'} {path.relative_to(docs.ROOT)}")
+    if not changed:
+        print("every generated section is up to date")
+    return 1 if (args.check and changed) else 0
+
+
 def cmd_validate(args) -> int:
     folder = Path(args.dir)
     if not folder.is_dir():
@@ -260,6 +285,11 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", nargs="?", default=str(fmu_build.DEFAULT_OUT_DIR),
                    help="folder with the FMUs (default: %(default)s)")
     p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("docs", help="write the generated sections of the documentation (FMU variable tables, "
+                                    "results and study tables, the native header's constants); --check: only compare")
+    p.add_argument("--check", action="store_true", help="write nothing; exit 1 if a section is stale")
+    p.set_defaults(func=cmd_docs)
 
     p = sub.add_parser("run", help="run one scenario (TOML); write the time histories (CSV) and a JSON summary")
     p.add_argument("scenario", nargs="?", help="scenario file (default: the default benchmark)")

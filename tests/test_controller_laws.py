@@ -313,7 +313,7 @@ def test_reference_controller_with_ideal_actuator():
     """Adaptive reference control with f = fc (ideal active actuator, ZOH) on a structure
     whose parameters differ from the nominal ones by +-30 %.
 
-    README "Lyapunov function, sampled": with V = m1 xi^2/2 + e^T P^-1 e/2 the sampled loop
+    fmus/controller/README.md section 6, "Lyapunov function, sampled": with V = m1 xi^2/2 + e^T P^-1 e/2 the sampled loop
     satisfies exactly (projection inactive)
     ``V_k+1 - V_k = -h kappa xi_k^2 + E_k``,
     ``E_k = xi_k R_k + m1 (xi_k+1 - xi_k)^2/2 + h^2 xi_k^2 phi_k^T P phi_k / 2``,
@@ -328,7 +328,8 @@ def test_reference_controller_with_ideal_actuator():
                                 damping_N_s_per_m=(125.0 * 1.3, 50.0 * 0.7, 50.0 * 1.3))
     # Estimates start at the Dyke (1996) nominal values. Tracking needs an error bandwidth
     # kappa/m1 well above the first mode (34 rad/s) and adaptation faster than the default
-    # (tuned for the semi-active damper, README "Reference controller defaults"):
+    # (tuned for the semi-active damper, fmus/controller/README.md section 6,
+    # "Reference controller defaults"):
     # kappa = 3e4 N s/m (300 1/s; h kappa = 0.3 m1_min, 7x below the limit 2 m1_min),
     # P = 0.1 theta_S0^2.
     th0 = np.array(cl.ControllerConfig(**cl.HAND_TUNED_DEFAULTS).structure_initial_estimates)
@@ -446,8 +447,8 @@ def test_identification_converges_on_matched_lugre_plant(seed, quoted_s):
     there, on the PE input, with the default gains and the default nominal damper as truth.
 
     The time to enter (and stay in) the 2 % band is printed: compare with the paper's
-    "within two seconds" (README "Convergence time": this damper's z transitions are faster
-    than the 1 ms sample, so a0 is only seen in the slow segments).
+    "within two seconds" (fmus/controller/README.md sections 9 and 10: this damper's z transitions are
+    faster than the 1 ms sample, so a0 is only seen in the slow segments).
     """
     true = NOMINAL
     phys = _physical(true)
@@ -576,7 +577,7 @@ def test_spencer_plant_prediction_error():
 def test_eq6_keeps_gamma_symmetric_positive_definite_and_capped():
     # Eq 6 with forgetting: Gamma stays symmetric positive definite (Sherman-Morrison form of
     # the inverse update) and its trace never exceeds the cap; the a posteriori per-step gain
-    # h psi_N^T Gamma_k+1 psi_N stays below 1/lambda2 (README "Eq 6").
+    # h psi_N^T Gamma_k+1 psi_N stays below 1/lambda2 (fmus/controller/README.md section 4.4).
     cfg = _cfg(strategy=cl.STRATEGY_PASSIVE, lambda1=2.0, lambda2=1.0, Gamma_trace_max=8000.0,
                Gamma_diag=(400.0,) * 5)
     xd, volt = _pe_damper_input(NOMINAL.a0_per_m, 3.0, seed=8)
@@ -791,7 +792,7 @@ def test_balanced_scale_equalises_term_rms():
 
 
 # ------------------------------------------------------------------------- robust modifications
-# Dead zone, leakage and gain margin of the gradient law (README section 4.6; Ioannou & Sun 1996,
+# Dead zone, leakage and gain margin of the gradient law (fmus/controller/README.md section 4.6; Ioannou & Sun 1996,
 # ch. 8). Each is off at its default.
 
 _STATE_V, _STATE_Z, _STATE_W, _STATE_TH = 0, 1, 2, slice(3, 8)
@@ -970,7 +971,7 @@ def test_gain_margin_caps_the_normalised_step_gain(gain_margin):
 def test_gain_margin_one_is_the_plain_law_bit_for_bit():
     # gain_margin = 1 (the default): the update is the plain eq 5, here with h Gamma = 1.98 where
     # the gain h psi^T Gamma psi / N^2 reaches ~2 (a cap at any g < 2 would act), written out in
-    # the operation order of README 4.1: a = S phi, N2 = mu + a.a, k = h eps / N2,
+    # the operation order of fmus/controller/README.md section 4.1: a = S phi, N2 = mu + a.a, k = h eps / N2,
     # theta_i - k S_i Gamma_i a_i. Compared with == on random states.
     rng = np.random.default_rng(12)
     gam = 1.98 / H

@@ -54,7 +54,7 @@ def test_shipped_identification_predicts_no_worse_than_frozen_and_settles(strate
     # measured 0.535 / 0.537 (adaptive) and 0.641 / 0.643 (passive): no worse than frozen, with
     # 1e-3 for the rounding of a ratio of two RMS values over 4000 samples
     assert a <= f + 1e-3
-    quoted = {"adaptive": (0.535, 0.537), "passive": (0.641, 0.643)}[strategy]  # the README's
+    quoted = {"adaptive": (0.535, 0.537), "passive": (0.641, 0.643)}[strategy]  # docs/fmus.md's
     assert abs(a - quoted[0]) <= 0.005 and abs(f - quoted[1]) <= 0.005
     # the settling bounds of the design study (cosim/data/studies/default.toml); measured 0.04, 0
     assert d["variation_per_s"] <= 0.5 and d["at_bound"] < 0.1
@@ -73,7 +73,7 @@ def test_identification_experiment_beats_the_frozen_model_under_el_centro(strate
     # nominal fit's own error at these ~1 mm strokes is 0.4-0.5, DESIGN.md section 7)
     assert adaptive < 0.75 * frozen
     assert adaptive < 0.3
-    # the README's figures (0.170 / 0.419 adaptive, 0.133 / 0.536 passive), to 0.005: a
+    # docs/fmus.md's figures (0.170 / 0.419 adaptive, 0.133 / 0.536 passive), to 0.005: a
     # deterministic run; the margin covers a libm that rounds differently, not a weaker gain
     quoted = {"adaptive": (0.170, 0.419), "passive": (0.133, 0.536)}[strategy]
     assert abs(adaptive - quoted[0]) <= 0.005 and abs(frozen - quoted[1]) <= 0.005

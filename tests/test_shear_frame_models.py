@@ -43,7 +43,7 @@ def test_dyke_matrices_match_published_except_k22():
     mask = np.ones((3, 3), dtype=bool)
     mask[1, 1] = False
     np.testing.assert_allclose(k[mask], k_pub[mask], rtol=2 * EPS, atol=0)
-    # K22 = k2 + k3 = 13.68e5 against the published 13.7e5: 0.146 % low (stated in README.md)
+    # K22 = k2 + k3 = 13.68e5 against the published 13.7e5: 0.146 % low (stated in docs/fmus.md and fmus/structure/README.md)
     assert k[1, 1] == pytest.approx(13.68e5, rel=2 * EPS)
     assert (k_pub[1, 1] - k[1, 1]) / k_pub[1, 1] == pytest.approx(0.02 / 13.7, rel=1e-12)
 

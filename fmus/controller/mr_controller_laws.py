@@ -298,7 +298,7 @@ class ControllerConfig:
     The defaults of the adaptive strategy (zeta, omega, kappa, P, Gamma, L, delta and the
     robust modifications) and of the clipped-optimal one (the LQG weights and intensities) are
     the designs of the design study ``mr-cosim tune default`` (:data:`TUNED_ADAPTIVE`,
-    :data:`TUNED_CLIPPED_OPTIMAL`; README "Does the paper's claim hold?").
+    :data:`TUNED_CLIPPED_OPTIMAL`; docs/results.md).
 
     zeta : float, default 0.0249 [-] (tuned)
         Damping ratio of the reference model ``x1'' + 2 zeta w x1' + w^2 x1 = -xg''``.
@@ -312,7 +312,7 @@ class ControllerConfig:
     P_diag : 5 floats, default 1.6e-6 theta_S0**2 (tuned)
         Adaptation gains of eq 13, ``theta_S_hat' = -P phi_S xi`` [units of theta_i^2 per N m],
         proportional to the squared nominal parameters so that every entry adapts at the same
-        relative rate (README "Reference adaptation"); the study's factor is 1.6e-3 of the
+        relative rate (fmus/controller/README.md section 6); the study's factor is 1.6e-3 of the
         former 1e-3 theta_S0**2: the structure estimates barely move within a record.
     structure_initial_estimates : 5 floats, default (derived) Dyke 1996
         ``theta_S_hat(0) = (k1+k2 [N/m], -k2 [N/m], c1+c2 [N s/m], -c2 [N s/m], m1 [kg])``.

@@ -28,7 +28,8 @@ held constant over a step (zero-order hold, which is what a co-simulation master
 the inputs of one communication step) the update ``s+ = Ad s + Bd u`` is exact, ``Ad, Bd``
 from one matrix exponential of the augmented matrix ``[[A, B], [0, 0]] dt`` (Van Loan 1978).
 
-This module never imports pythonfmu (STYLE.md section 1).
+This module never imports pythonfmu: the physics stays apart from the FMU class
+(``shear_frame_fmu.py``), which only wires variables to it.
 """
 
 from __future__ import annotations

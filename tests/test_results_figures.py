@@ -1,8 +1,9 @@
-"""The figures the README's verdict quotes, recomputed: the compare table's rows it cites, the
-issue's targets on El Centro, and the study's table against the committed study summary.
+"""The figures the results page (docs/results.md, the verdict) quotes, recomputed: the compare
+table's rows it cites, the issue's targets on El Centro, and the study page's table against the
+committed study summary.
 
-References: the README's own numbers (each printed there by `mr-cosim compare` or
-`mr-cosim tune default` as they ran). Margins: 0.5 % of a value for a rerun on another libm
+References: the pages' own numbers (each written there by `mr-cosim docs` from the summary.md
+that `mr-cosim compare` or `mr-cosim tune default` wrote as they ran). Margins: 0.5 % of a value for a rerun on another libm
 (the runs are deterministic; the adaptive loop is no longer round-off sensitive with the tuned
 defaults, tests/test_ssp.py), nothing wider.
 """
@@ -33,8 +34,8 @@ def run(motion, **changes):
 
 
 def readme_row(motion: str, label: str) -> list:
-    """The compare table's row of the README, as numbers."""
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    """The compare table's row of the results page, as numbers."""
+    text = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
     line = next(ln for ln in text.splitlines() if ln.startswith(f"| {motion} | {label} |"))
     return [float(c) if re.fullmatch(r"-?[0-9.]+", c.strip()) else None for c in line.strip("|").split("|")[2:]]
 
@@ -42,7 +43,7 @@ def readme_row(motion: str, label: str) -> list:
 @pytest.mark.parametrize("motion", ["El Centro", "random"])
 @pytest.mark.parametrize("key, label", [("adaptive", "adaptive"), ("clipped-optimal", "clipped-optimal"),
                                         ("passive-1V", "passive-on 1.0 V")])
-def test_compare_rows_of_the_readme(motion, key, label):
+def test_compare_rows_of_the_results_page(motion, key, label):
     changes = dict(next(c for k, _, c in experiments.COMPARE_CASES if k == key))
     s = metrics.summary(run("El Centro" if motion == "El Centro" else "random", **changes))
     row = readme_row(motion, label)
@@ -51,7 +52,7 @@ def test_compare_rows_of_the_readme(motion, key, label):
 
 
 def test_issue_targets_on_el_centro_8s():
-    """The README: mean-over-floors RMS ratio 0.1542 (target <= 0.1545, met), J2 0.307 (target
+    """docs/results.md: mean-over-floors RMS ratio 0.1542 (target <= 0.1545, met), J2 0.307 (target
     <= 0.295, not met), on El Centro x5 over an 8 s window."""
     base = sc.Scenario().replace(simulation={"backend": "compiled", "duration_s": 8.0})
     u = experiments.run_scenario(base.replace(damper={"enabled": False}), {})[1]
@@ -63,9 +64,9 @@ def test_issue_targets_on_el_centro_8s():
     assert abs(j2 - 0.307) <= 5e-4  # printed to 3 decimals: half a unit of the last
 
 
-def test_study_table_of_the_readme_is_the_committed_summary():
-    """The README's study table is docs/study/summary.md's, and its cited scores are there."""
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+def test_study_table_of_the_study_page_is_the_committed_summary():
+    """The study page's table is docs/study/summary.md's, and its cited scores are there."""
+    readme = (ROOT / "docs" / "study.md").read_text(encoding="utf-8")
     summary_md = (ROOT / "docs" / "study" / "summary.md").read_text(encoding="utf-8")
     table = summary_md.split("\n\n")[1]
     assert table in readme

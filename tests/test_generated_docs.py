@@ -1,0 +1,80 @@
+"""Docs that write themselves: every generated section is what ``mr-cosim docs`` writes now,
+and the committed summaries it writes them from are what the commands produce.
+
+* each FMU's variable table in its README, from the FMU's variable table;
+* the results, study and ensemble pages' tables, from ``docs/compare/summary.md``,
+  ``docs/study/summary.md``, ``docs/ensemble/summary.md``;
+* the strategy table (docs/fmus.md) and the native header's constants, from the Python law;
+* slow: a fresh ``mr-cosim compare`` (compiled backend) writes ``docs/compare/summary.md``
+  again, every cell at its printed digits, and the orderings docs/results.md states hold in it.
+"""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from cosim import compiled, docs, native
+from cosim import scenario as sc
+
+
+def test_every_generated_section_is_current():
+    stale = [str(p.relative_to(docs.ROOT)) for p in docs.write_all(check=True)]
+    assert stale == [], f"stale generated sections (run `mr-cosim docs`): {stale}"
+
+
+def test_mr_cosim_docs_check_exit_status(capsys):
+    from cosim import cli
+
+    assert cli.main(["docs", "--check"]) == 0
+    assert "up to date" in capsys.readouterr().out
+
+
+def test_variable_tables_list_every_variable_of_the_fmu():
+    from fmus.controller import mr_controller_fmu
+
+    text = (docs.ROOT / docs.FMU_READMES["MRController"]).read_text(encoding="utf-8")
+    for v in mr_controller_fmu.variable_table(docs.DOC_STORIES):
+        assert f"| `{v.name}` | {v.causality} |" in text
+
+
+def _cells(path):
+    rows = {}
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line.startswith("| El Centro |") or line.startswith("| random |"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            rows[(cells[0], cells[1])] = cells[2:]
+    return rows
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(native.c_compiler() is None and not compiled.available(),
+                    reason="the comparison is rerun on the compiled backend")
+def test_fresh_compare_writes_the_committed_summary(tmp_path):
+    from cosim import experiments
+
+    base = sc.Scenario().replace(simulation={"backend": "compiled"})
+    experiments.compare(base, tmp_path, {})
+    fresh, committed = _cells(tmp_path / "summary.md"), _cells(docs.ROOT / "docs" / "compare" / "summary.md")
+    assert fresh.keys() == committed.keys() and len(committed) == 14
+    for key, want in committed.items():
+        for got_cell, want_cell in zip(fresh[key], want):
+            if want_cell == "-":
+                assert got_cell == "-"
+                continue
+            digits = len(want_cell.split(".")[1]) if "." in want_cell else 0
+            # one unit of the last printed digit: a rerun on another libm may round the other way
+            assert float(got_cell) == pytest.approx(float(want_cell), abs=10.0 ** -digits), (key, want_cell)
+    # the orderings docs/results.md states, in the fresh run
+    col = {name: i for i, name in enumerate(["pa1", "pa2", "pa3", "ra1", "ra2", "ra3"])}
+    el = {k[1]: [float(x) for x in v[:6]] for k, v in fresh.items() if k[0] == "El Centro"}
+    rnd = {k[1]: [float(x) for x in v[:6]] for k, v in fresh.items() if k[0] == "random"}
+    # El Centro: adaptive below passive-on 1.0 V on every floor, peak and RMS
+    assert all(a < p for a, p in zip(el["adaptive"], el["passive-on 1.0 V"]))
+    # random: clipped-optimal's floor-2 peak below the adaptive one (peaks of all floors not improved)
+    assert rnd["clipped-optimal"][col["pa2"]] < rnd["adaptive"][col["pa2"]]
+    # the frozen ablation equals the adaptive row to three digits (what adaptation adds: nothing)
+    assert all(abs(a - g) <= 5e-3 for a, g in zip(el["adaptive"], el["adaptive, gains 0"]))
+    text = (docs.ROOT / "docs" / "results.md").read_text(encoding="utf-8")
+    assert re.search(r"peaks 2\.89 / 3\.42 / 4\.03 against 3\.25 / 3\.64 / 6\.43", text)
