@@ -29,7 +29,19 @@ MAX_STORIES = 50
 
 @dataclass(frozen=True)
 class FmuSource:
-    """Where an FMU's script lives in the package and what it is called."""
+    """Where an FMU's script lives in the package and what it is called.
+
+    Attributes
+    ----------
+    model_name : str
+        The FMU's model name.
+    folder : str
+        Its folder under ``fmus/``.
+    script : str
+        The FMU script in that folder.
+    takes_stories : bool
+        Whether the number of stories is fixed at build time.
+    """
 
     model_name: str
     folder: str
@@ -57,12 +69,23 @@ _FMUS_IMPORT = re.compile(r"^(\s*)(from|import)\s+fmus(\.|\s)", re.MULTILINE)
 
 
 def available_models() -> list[str]:
-    """Models whose script exists in this version of the package."""
+    """Models whose script exists in this version of the package.
+
+    Returns
+    -------
+    list of str
+    """
     return [name for name, src in FMU_SOURCES.items() if (FMUS_DIR / src.folder / src.script).is_file()]
 
 
 def package_hash() -> str:
-    """Short hash of every bundled source file: a new version of the code gets a new name."""
+    """Short hash of every bundled source file: a new version of the code gets a new name.
+
+    Returns
+    -------
+    str
+        Ten hex digits.
+    """
     digest = hashlib.sha256()
     for path in sorted(FMUS_DIR.rglob("*.py")):
         digest.update(path.relative_to(FMUS_DIR).as_posix().encode())
@@ -71,7 +94,23 @@ def package_hash() -> str:
 
 
 def check_stories(n_stories) -> int:
-    """``n_stories`` if it is an integer in 2..MAX_STORIES, else ValueError naming the rule."""
+    """``n_stories`` if it is an integer in 2..MAX_STORIES, else ValueError naming the rule.
+
+    Parameters
+    ----------
+    n_stories : int
+        The number of stories asked for.
+
+    Returns
+    -------
+    int
+        ``n_stories``.
+
+    Raises
+    ------
+    ValueError
+        Naming ``stories``, the value and the rule.
+    """
     if isinstance(n_stories, bool) or not isinstance(n_stories, int):
         raise ValueError(f"stories = {n_stories!r}: must be an integer")
     if not 2 <= n_stories <= MAX_STORIES:
@@ -85,14 +124,24 @@ def build_fmu(model_name: str, out_dir: Path | str = DEFAULT_OUT_DIR, n_stories:
               extra_resources: Optional[dict] = None) -> Path:
     """Build one FMU into ``out_dir`` and return its path.
 
-    Args:
-        model_name: one of :data:`FMU_SOURCES` (``MRDamper``, ``ShearFrame``, ``MRController``,
-            ``GroundTable``).
-        out_dir: destination folder (created if missing).
-        n_stories: number of stories, fixed in the FMU (structure and controller only).
-        extra_resources: ``{file name: text}`` written into the FMU's resources. GroundTable
-            gets the benchmark record (El Centro 1940 NS compressed five times) unless one is given
-            here as ``ground_motion.csv``.
+    Parameters
+    ----------
+    model_name
+        one of :data:`FMU_SOURCES` (``MRDamper``, ``ShearFrame``, ``MRController``,
+        ``GroundTable``).
+    out_dir
+        destination folder (created if missing).
+    n_stories
+        number of stories, fixed in the FMU (structure and controller only).
+    extra_resources
+        ``{file name: text}`` written into the FMU's resources. GroundTable
+        gets the benchmark record (El Centro 1940 NS compressed five times) unless one is given
+        here as ``ground_motion.csv``.
+
+    Returns
+    -------
+    Path
+        The FMU written.
     """
     from pythonfmu import FmuBuilder  # imported here: only building needs it
 
@@ -144,13 +193,39 @@ def build_fmu(model_name: str, out_dir: Path | str = DEFAULT_OUT_DIR, n_stories:
 
 def build_all(out_dir: Path | str = DEFAULT_OUT_DIR, n_stories: int = 3,
               models: Optional[Iterable[str]] = None) -> list[Path]:
-    """Build every available FMU (or the named ones) into ``out_dir``."""
+    """Build every available FMU (or the named ones) into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Destination folder.
+    n_stories : int
+        Stories of the structure and controller FMUs.
+    models : iterable of str, optional
+        Model names; default every available one.
+
+    Returns
+    -------
+    list of Path
+        The FMUs written.
+    """
     names = list(models) if models is not None else available_models()
     return [build_fmu(name, out_dir, n_stories) for name in names]
 
 
 def validate(paths: Iterable[Path | str]) -> dict[str, list[str]]:
-    """Run fmpy's validation on each FMU; return the problems per file (empty lists if clean)."""
+    """Run fmpy's validation on each FMU; return the problems per file (empty lists if clean).
+
+    Parameters
+    ----------
+    paths : iterable of str or Path
+        The FMUs.
+
+    Returns
+    -------
+    dict of str to list of str
+        Path -> fmpy's problems.
+    """
     from fmpy.validation import validate_fmu
 
     return {str(p): list(validate_fmu(str(p))) for p in paths}

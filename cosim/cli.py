@@ -24,6 +24,18 @@ def _positive_stories(text: str) -> int:
 
 
 def cmd_build(args) -> int:
+    """``mr-cosim build``: write the FMUs (and, with ``--native``, MRControllerNative.fmu).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     out = Path(args.out)
     models = fmu_build.available_models()
     print(f"building {', '.join(models)} ({args.stories} stories) into {out}/")
@@ -69,6 +81,18 @@ def cmd_docs(args) -> int:
 
 
 def cmd_validate(args) -> int:
+    """``mr-cosim validate``: fmpy's validation of every FMU in a folder.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        0 if every FMU is clean, else 1.
+    """
     folder = Path(args.dir)
     if not folder.is_dir():
         print(f"mr-cosim validate: {folder}: no such folder (build the FMUs first: mr-cosim build)",
@@ -91,7 +115,20 @@ def cmd_validate(args) -> int:
 
 
 def progress_bars(desc: str, total: int):
-    """A tqdm bar for one run (shown on a terminal; tqdm stays quiet when stderr is not one)."""
+    """A tqdm bar for one run (shown on a terminal; tqdm stays quiet when stderr is not one).
+
+    Parameters
+    ----------
+    desc : str
+        What runs.
+    total : int
+        Steps of the run.
+
+    Returns
+    -------
+    callable
+        ``progress(k, n_steps)`` for :meth:`cosim.master.CoSimulation.run`.
+    """
     from tqdm import tqdm
 
     bar = tqdm(total=total, desc=desc, unit="step", unit_scale=True, leave=False, disable=None,
@@ -131,6 +168,18 @@ def _fmus_for(s, args):
 
 
 def cmd_run(args) -> int:
+    """``mr-cosim run``: one scenario; time histories (CSV) and a JSON record.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     from . import experiments, metrics
 
     s = _load_scenario(args.scenario, args.backend)
@@ -157,6 +206,18 @@ def cmd_run(args) -> int:
 
 
 def cmd_compare(args) -> int:
+    """``mr-cosim compare``: every strategy on El Centro and on random motion.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     from . import experiments
 
     s = _load_scenario(args.scenario, args.backend)
@@ -171,6 +232,18 @@ def cmd_compare(args) -> int:
 
 
 def cmd_hysteresis(args) -> int:
+    """``mr-cosim hysteresis``: the damper's force-velocity loops (the paper's Fig 3).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     from . import experiments
 
     out = Path(args.out) if args.out else DEFAULT_RESULTS / "hysteresis"
@@ -185,6 +258,18 @@ def cmd_hysteresis(args) -> int:
 
 
 def cmd_ssp(args) -> int:
+    """``mr-cosim ssp``: the scenario as an SSP 1.0 package.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     from . import experiments, ssp
 
     s = _load_scenario(args.scenario)
@@ -199,6 +284,18 @@ def cmd_ssp(args) -> int:
 
 
 def cmd_ensemble(args) -> int:
+    """``mr-cosim ensemble``: a Monte Carlo study on Dask.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     from tqdm import tqdm
 
     from . import ensemble
@@ -233,6 +330,18 @@ def cmd_ensemble(args) -> int:
 
 
 def cmd_tune(args) -> int:
+    """``mr-cosim tune``: a design study.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     import dataclasses
 
     from tqdm import tqdm
@@ -266,6 +375,12 @@ def cmd_tune(args) -> int:
 
 
 def make_parser() -> argparse.ArgumentParser:
+    """The command line of ``mr-cosim``, one sub-command per job.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
     parser = argparse.ArgumentParser(
         prog="mr-cosim",
         description="Adaptive semi-active MR-damper control as FMI 2.0 co-simulation FMUs.")
@@ -351,6 +466,18 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """The ``mr-cosim`` command: parse, run, report a user error in one line.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status (2 for a ValueError, OSError or RuntimeError).
+    """
     args = make_parser().parse_args(argv)
     try:
         return args.func(args)

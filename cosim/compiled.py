@@ -105,7 +105,12 @@ class _Run(ctypes.Structure):
 # Building and loading the library
 # ---------------------------------------------------------------------------------------------
 def cache_dir() -> Path:
-    """Where the compiled libraries are kept (see the module docstring)."""
+    """Where the compiled libraries are kept (see the module docstring).
+
+    Returns
+    -------
+    Path
+    """
     if os.environ.get("MR_COSIM_CACHE"):
         return Path(os.environ["MR_COSIM_CACHE"])
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
@@ -158,7 +163,17 @@ def _compile(n_stories: int, dest: Path) -> None:
 
 
 def library_path(n_stories: int) -> Path:
-    """The cached library for ``n_stories`` (it may not exist yet)."""
+    """The cached library for ``n_stories`` (it may not exist yet).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    Path
+    """
     return cache_dir() / f"mrc_loop_n{n_stories}_{_digest(n_stories)}{_suffix()}"
 
 
@@ -170,6 +185,15 @@ def library(n_stories: int) -> ctypes.CDLL:
     """The loaded closed-loop library for ``n_stories`` stories, compiled first if needed.
 
     Raises RuntimeError if it cannot be compiled (no C compiler, a compiler error).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    ctypes.CDLL
     """
     from .build import check_stories
 
@@ -202,7 +226,12 @@ def library(n_stories: int) -> ctypes.CDLL:
 
 
 def unavailable_reason() -> str:
-    """Why the compiled backend cannot run here (empty when it can)."""
+    """Why the compiled backend cannot run here (empty when it can).
+
+    Returns
+    -------
+    str
+    """
     from . import native
 
     if native.c_compiler() is None:
@@ -211,7 +240,17 @@ def unavailable_reason() -> str:
 
 
 def available(n_stories: int = 3) -> bool:
-    """True if the closed loop for ``n_stories`` is compiled or can be (a C compiler is there)."""
+    """True if the closed loop for ``n_stories`` is compiled or can be (a C compiler is there).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    bool
+    """
     if n_stories in _LIBS:
         return True
     try:
@@ -269,7 +308,17 @@ def _same_as_numpy(address: int, n_stories: int) -> bool:
 
 
 def blas_source(n_stories: int = 3) -> str:
-    """How the closed loop computes its matrix-vector products (see the module docstring)."""
+    """How the closed loop computes its matrix-vector products (see the module docstring).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories of the library asked.
+
+    Returns
+    -------
+    str
+    """
     return _gemv(n_stories)[1]
 
 
@@ -284,7 +333,18 @@ def check_system(sim) -> None:
     compiled loop runs: the benchmark's instances (``structure``; ``structure`` + ``damper``;
     or all three) with the default connections, no input noise, the default sampled controller,
     and fixed inputs only where no instance drives them (``damper.voltage`` without a
-    controller, ``structure.damper_force`` without a damper)."""
+    controller, ``structure.damper_force`` without a damper).
+
+    Parameters
+    ----------
+    sim : CoSimulation
+        The system.
+
+    Raises
+    ------
+    ValueError
+        With the reason and the backend to use instead.
+    """
     from .master import default_connections, select_connections
 
     names = list(sim.models)
@@ -330,6 +390,19 @@ class PreparedRun:
     Made by :func:`prepare`; run by :func:`run_prepared` or :func:`run_batch`. ``names`` are the
     recorded columns, ``units`` the direct adapters that checked the parameters (their
     messages name the instance in errors).
+
+    Parameters
+    ----------
+    sim : CoSimulation
+        The system.
+    units : dict
+        Its direct adapters, parameters set.
+    names : list of str
+        The recorded columns.
+    n_steps, decimation : int
+        Steps and recording decimation.
+    ground : ndarray
+        The ground samples on the grid.
     """
 
     def __init__(self, sim, units: dict, names: list, n_steps: int, decimation: int, ground: np.ndarray):
@@ -388,6 +461,23 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
     Raises what the direct backend raises for the same system: ValueError for a bad record
     list, :class:`~cosim.fmi_host.FmuCallError` (``fmi2ExitInitializationMode``) for invalid
     parameters, and for a step size the controller rejects (``fmi2DoStep`` at t = 0).
+
+    Parameters
+    ----------
+    sim : CoSimulation
+        The system (backend ``compiled``).
+    duration_s : float
+        End time [s].
+    record : sequence of str, optional
+        Columns to record (as :meth:`CoSimulation.run`).
+    decimation : int
+        Record every n-th step.
+    numpy_blas : bool
+        Use numpy's BLAS for the products where it was found.
+
+    Returns
+    -------
+    PreparedRun
     """
     from fmus.controller import mr_controller_fmu as ctl_fmu
     from fmus.controller import mr_controller_laws as law
@@ -515,7 +605,17 @@ def _finish(run: PreparedRun) -> np.ndarray:
 
 
 def run_prepared(run: PreparedRun) -> np.ndarray:
-    """Run one prepared system; the recorded data (rows x columns, ``run.names`` order)."""
+    """Run one prepared system; the recorded data (rows x columns, ``run.names`` order).
+
+    Parameters
+    ----------
+    run : PreparedRun
+        The prepared run.
+
+    Returns
+    -------
+    ndarray
+    """
     lib = library(run.struct.n)
     t0 = _time.perf_counter()
     rc = lib.mrc_run_one(ctypes.byref(run.struct))
@@ -531,6 +631,18 @@ def run_batch(runs: Sequence[PreparedRun], errors: str = "raise") -> list:
     All runs must have the same number of stories (one library). ``errors="raise"``: the first
     failed run's error is raised (after all have run); ``"return"``: a failed run's entry is
     its exception instead of its data.
+
+    Parameters
+    ----------
+    runs : sequence of PreparedRun
+        The systems.
+    errors : {"raise", "return"}
+        Raise the first failure, or return it in place of that run's data.
+
+    Returns
+    -------
+    list
+        Per run, its data (or its exception).
     """
     if errors not in ("raise", "return"):
         raise ValueError(f"errors = {errors!r}: must be 'raise' or 'return'")
@@ -566,7 +678,26 @@ def run_batch(runs: Sequence[PreparedRun], errors: str = "raise") -> list:
 
 def run_system(sim, duration_s: float, record: Optional[Sequence[str]], decimation: int,
                progress: Optional[Callable[[int, int], None]]) -> tuple:
-    """What :meth:`CoSimulation.run` needs from this backend: (names, data, wall seconds)."""
+    """What :meth:`CoSimulation.run` needs from this backend: (names, data, wall seconds).
+
+    Parameters
+    ----------
+    sim : CoSimulation
+        The system.
+    duration_s : float
+        End time [s].
+    record : sequence of str or None
+        Columns to record.
+    decimation : int
+        Record every n-th step.
+    progress : callable or None
+        ``progress(k, n_steps)``: called at the end (the loop runs in one call).
+
+    Returns
+    -------
+    tuple
+        ``(names, data, wall_s)``.
+    """
     run = prepare(sim, duration_s, record, decimation)
     sim.last_units = list(run.units.values())
     try:
@@ -580,7 +711,19 @@ def run_system(sim, duration_s: float, record: Optional[Sequence[str]], decimati
 
 
 def result_of(run: PreparedRun, data: np.ndarray):
-    """The :class:`~cosim.master.CoSimResult` of a prepared run from its recorded data."""
+    """The :class:`~cosim.master.CoSimResult` of a prepared run from its recorded data.
+
+    Parameters
+    ----------
+    run : PreparedRun
+        The prepared run.
+    data : ndarray
+        What the loop recorded.
+
+    Returns
+    -------
+    CoSimResult
+    """
     import datetime
 
     started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
@@ -588,7 +731,12 @@ def result_of(run: PreparedRun, data: np.ndarray):
 
 
 def fallback_warning() -> str:
-    """The one line said when backend 'compiled' falls back to 'direct'."""
+    """The one line said when backend 'compiled' falls back to 'direct'.
+
+    Returns
+    -------
+    str
+    """
     return f"backend 'compiled' is not available ({unavailable_reason()}); running backend 'direct' instead"
 
 

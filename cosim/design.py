@@ -39,10 +39,19 @@ TRAINING_MOTIONS = (("El Centro", {"source": "elcentro"}), ("random", dict(ex.RA
 
 @dataclass(frozen=True)
 class Evaluation:
-    """One parameter set's result: ``score`` (see the module docstring; ``inf`` if a run
-    failed), per motion ``{label: {"peak": [ratio per floor], "rms": [...], "peak_force_N",
-    "variation_per_s", "at_bound", "force_nrmse"}}`` (the last three:
-    :func:`identification_diagnostics`) and ``error`` (the first failed run's message, else "")."""
+    """One parameter set's result.
+
+    Attributes
+    ----------
+    score : float
+        The objective (see the module docstring); ``inf`` if a run failed.
+    motions : dict
+        Per motion ``{label: {"peak": [ratio per floor], "rms": [...], "peak_force_N",
+        "variation_per_s", "at_bound", "force_nrmse"}}`` (the last three:
+        :func:`identification_diagnostics`).
+    error : str
+        The first failed run's message, else "".
+    """
 
     score: float
     motions: dict
@@ -150,7 +159,20 @@ def _uncontrolled(base: sc.Scenario, motion: Mapping) -> tuple:
 
 
 def references(base: sc.Scenario, motions: Sequence) -> dict:
-    """{label: (peak per floor, RMS per floor)} of the uncontrolled structure (kept per motion)."""
+    """{label: (peak per floor, RMS per floor)} of the uncontrolled structure (kept per motion).
+
+    Parameters
+    ----------
+    base : Scenario
+        The scenario (its structure and simulation).
+    motions : sequence
+        ``(label, [ground_motion] table)`` pairs.
+
+    Returns
+    -------
+    dict
+        ``{label: (peak per floor, RMS per floor)}``.
+    """
     return {label: _reference(base, m) for label, m in motions}
 
 
@@ -159,7 +181,24 @@ def evaluate_many(base: sc.Scenario, strategy: str, parameter_sets: Sequence[Map
     """One :class:`Evaluation` per parameter set (MRController.fmu names, added to the base
     scenario's ``[controller.parameters]``), all runs in one batch of the compiled loop when the
     base scenario's backend is ``compiled`` (else one run at a time on its backend:
-    :func:`cosim.experiments.run_scenarios`)."""
+    :func:`cosim.experiments.run_scenarios`).
+
+    Parameters
+    ----------
+    base : Scenario
+        The scenario the parameters are added to.
+    strategy : str
+        A key of ``scenario.STRATEGIES``.
+    parameter_sets : sequence of mapping
+        MRController.fmu parameter sets.
+    motions : sequence
+        ``(label, [ground_motion] table)`` pairs.
+
+    Returns
+    -------
+    list of Evaluation
+        One per parameter set, in order.
+    """
     if strategy not in sc.STRATEGIES:
         raise ValueError(f"strategy = {strategy!r}: expected one of {list(sc.STRATEGIES)}")
     n = base.structure.stories
@@ -197,5 +236,17 @@ def evaluate_many(base: sc.Scenario, strategy: str, parameter_sets: Sequence[Map
 
 def evaluate(base: sc.Scenario, strategy: str, parameters: Optional[Mapping[str, float]] = None,
              motions: Sequence = TRAINING_MOTIONS) -> Evaluation:
-    """One parameter set (see :func:`evaluate_many`)."""
+    """One parameter set (see :func:`evaluate_many`).
+
+    Parameters
+    ----------
+    base, strategy, motions
+        As for :func:`evaluate_many`.
+    parameters : mapping, optional
+        One parameter set.
+
+    Returns
+    -------
+    Evaluation
+    """
     return evaluate_many(base, strategy, [dict(parameters or {})], motions)[0]

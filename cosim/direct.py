@@ -36,9 +36,10 @@ with direct feedthrough), ``enter_initialization(t0, parameters)``, ``exit_initi
 from __future__ import annotations
 
 import math
-from typing import Callable, Mapping, NamedTuple, Optional, Sequence
+from typing import Callable, Mapping, Optional, Sequence
 
 from .fmi_host import FmuCallError
+from .master.units import Unit, Var
 
 __all__ = [
     "Var",
@@ -54,15 +55,6 @@ _DISCARD = 2  # fmi2Discard: what the FMUs return for a rejected step
 _ERROR = 3
 
 
-class Var(NamedTuple):
-    """One variable of an instance, as the master sees it (both backends)."""
-
-    name: str
-    causality: str  # "input", "output", "parameter", "local", ...
-    type: str  # "Real" or "Integer"
-    start: Optional[float]
-
-
 def _isfinite(x) -> bool:
     try:
         return math.isfinite(x)
@@ -70,15 +62,19 @@ def _isfinite(x) -> bool:
         return False
 
 
-class DirectUnit:
+class DirectUnit(Unit):
     """Common part of the direct adapters: variable metadata, parameters, errors.
 
-    Args:
-        name: instance name (used in every error message).
-        table: the FMU's variable table (``fmus.fmu_support.VarSpec`` list, value-reference
-            order), read once for names, causality, type, start values and dependencies.
-        clock: one-element list holding the current communication time (set by the master);
-            only read to name the time in error messages of getters and setters.
+    Parameters
+    ----------
+    name
+        instance name (used in every error message).
+    table
+        the FMU's variable table (``fmus.fmu_support.VarSpec`` list, value-reference
+        order), read once for names, causality, type, start values and dependencies.
+    clock
+        one-element list holding the current communication time (set by the master);
+        only read to name the time in error messages of getters and setters.
     """
 
     model = ""
@@ -116,17 +112,57 @@ class DirectUnit:
 
     def step_error(self, time: float, detail: str) -> FmuCallError:
         """The error of a rejected step at ``time`` (``fmi2DoStep``, status Discard), with the
-        message ``detail`` logged, as this adapter's own stepper raises it."""
+        message ``detail`` logged, as this adapter's own stepper raises it.
+
+        Parameters
+        ----------
+        time : float
+            The step's communication point [s].
+        detail : str
+            Why the step is rejected (the FMU's log text).
+
+        Returns
+        -------
+        FmuCallError
+        """
         return self._error("fmi2DoStep", time, detail)
 
     def input_error(self, time: float, j: int, value: float) -> FmuCallError:
-        """The rejected step of a non-finite input ``j`` (its index in ``self._inputs``)."""
+        """The rejected step of a non-finite input ``j`` (its index in ``self._inputs``).
+
+        Parameters
+        ----------
+        time : float
+            The step's communication point [s].
+        j : int
+            Index of the input.
+        value : float
+            Its non-finite value.
+
+        Returns
+        -------
+        FmuCallError
+            ``fmi2DoStep``, status Discard, naming the input as the FMU does.
+        """
         unit = self.INPUT_UNITS[j] if j < len(self.INPUT_UNITS) else ""
         return self.step_error(time, f"input {self._inputs[j]} = {value!r}{' ' + unit if unit else ''}: must be "
                                      "finite (step rejected, state unchanged)")
 
     def failed_step_error(self, time: float, reason) -> FmuCallError:
-        """The rejected step whose physics raised ``reason``."""
+        """The rejected step whose physics raised ``reason``.
+
+        Parameters
+        ----------
+        time : float
+            The step's communication point [s].
+        reason : Exception
+            What the physics raised.
+
+        Returns
+        -------
+        FmuCallError
+            ``fmi2DoStep``, status Discard.
+        """
         return self.step_error(time, f"step at t = {time!r} s failed: {reason}")
 
     def _check_names(self, names: Sequence[str], causalities: Sequence[str], what: str) -> None:
@@ -139,7 +175,15 @@ class DirectUnit:
 
     # -- life cycle --------------------------------------------------------------------------
     def enter_initialization(self, start_time: float = 0.0, parameters: Optional[Mapping] = None) -> None:
-        """Store the parameters (FMU names); the physics is built by :meth:`exit_initialization`."""
+        """Store the parameters (FMU names); the physics is built by :meth:`exit_initialization`.
+
+        Parameters
+        ----------
+        start_time : float
+            Start time [s] (the time of errors raised in initialisation).
+        parameters : mapping, optional
+            Parameter name (FMU names) -> value.
+        """
         self._t0 = float(start_time)
         if parameters:
             self._check_names(list(parameters), ("parameter",), "set as a parameter")
@@ -193,6 +237,15 @@ class DirectShearFrame(DirectUnit):
     Outputs ``[x_1..x_N, x'_1..x'_N, xa''_1..xa''_N, d_1..d_N]`` come from one
     ``ShearFrame.outputs(damper_force)`` call, recomputed on the first read after an input was
     set or a step was made (the FMU getter's rule); a non-finite force keeps the previous values.
+
+    Parameters
+    ----------
+    name : str
+        Instance name.
+    n_stories : int
+        Stories of the frame.
+    clock : list, optional
+        One element: the master's current communication time.
     """
 
     model = "ShearFrame"
@@ -292,6 +345,15 @@ class DirectMRDamper(DirectUnit):
     ``force`` is ``damper.force_N(x, x', v)`` at the current state with the inputs currently
     set, re-evaluated on the first read after an input was set or a step was made; non-finite
     inputs (or a physics error) keep the previous value, as the FMU getter does.
+
+    Parameters
+    ----------
+    name : str
+        Instance name.
+    n_stories : int
+        Accepted for a common signature; the damper has no stories.
+    clock : list, optional
+        One element: the master's current communication time.
     """
 
     model = "MRDamper"
@@ -375,7 +437,20 @@ class DirectMRDamper(DirectUnit):
         return write
 
     def state_error(self, time: float, displacement: float, velocity: float) -> FmuCallError:
-        """The rejected step whose inputs drove the damper state out of the finite range."""
+        """The rejected step whose inputs drove the damper state out of the finite range.
+
+        Parameters
+        ----------
+        time : float
+            The step's communication point [s].
+        displacement, velocity : float
+            The inputs of the step [m, m/s].
+
+        Returns
+        -------
+        FmuCallError
+            ``fmi2DoStep``, status Discard, with the FMU's text.
+        """
         return self.step_error(time, f"step at t = {time!r} s: inputs displacement = {displacement!r} m, "
                                      f"velocity = {velocity!r} m/s drive the damper state out of the finite range")
 
@@ -408,6 +483,15 @@ class DirectMRController(DirectUnit):
     The step samples the inputs of ``t_k`` and computes the voltage (and diagnostics) held over
     ``[t_k, t_k+1)``; outputs are the start values until the first step. No output has direct
     feedthrough: setting an input changes no output.
+
+    Parameters
+    ----------
+    name : str
+        Instance name.
+    n_stories : int
+        Stories (the nominal structure and the acceleration inputs).
+    clock : list, optional
+        One element: the master's current communication time.
     """
 
     model = "MRController"
@@ -443,7 +527,13 @@ class DirectMRController(DirectUnit):
         """The controller's configuration from the parameters set, checked by
         ``ControllerConfig`` (what :meth:`exit_initialization` checks before it builds the law),
         without building the law; the same error as :meth:`exit_initialization` if a rule is
-        broken."""
+        broken.
+
+        Returns
+        -------
+        ControllerConfig
+            The checked configuration.
+        """
         try:
             return self._config()
         except ValueError as exc:
@@ -507,7 +597,18 @@ class DirectMRController(DirectUnit):
         return write
 
     def output_error(self, time: float) -> FmuCallError:
-        """The rejected step in which the law produced a non-finite voltage."""
+        """The rejected step in which the law produced a non-finite voltage.
+
+        Parameters
+        ----------
+        time : float
+            The step's communication point [s].
+
+        Returns
+        -------
+        FmuCallError
+            ``fmi2DoStep``, status Discard.
+        """
         return self.step_error(time, f"step at t = {time!r} s: the control law produced a non-finite value")
 
     def stepper(self) -> Callable[[float, float], None]:
@@ -545,7 +646,23 @@ DIRECT_MODELS = {
 
 
 def make_direct_unit(model: str, name: str, n_stories: int = 3, clock: Optional[list] = None) -> DirectUnit:
-    """Direct adapter of ``model`` (a key of :data:`DIRECT_MODELS`) named ``name``."""
+    """Direct adapter of ``model`` (a key of :data:`DIRECT_MODELS`) named ``name``.
+
+    Parameters
+    ----------
+    model : str
+        Model name (``"ShearFrame"``, ``"MRDamper"``, ``"MRController"``).
+    name : str
+        Instance name.
+    n_stories : int
+        Stories.
+    clock : list, optional
+        One element: the master's current communication time.
+
+    Returns
+    -------
+    DirectUnit
+    """
     if model not in DIRECT_MODELS:
         raise ValueError(f"model = {model!r}: the direct backend knows {sorted(DIRECT_MODELS)}")
     return DIRECT_MODELS[model](name, n_stories, clock)

@@ -149,7 +149,25 @@ def _damper_prefix(plant: str) -> str:
 # -- the spec ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class MotionFamily:
-    """One family of ground motions; ranges are ``(low, high)``, sampled uniformly."""
+    """One family of ground motions; ranges are ``(low, high)``, sampled uniformly.
+
+    Attributes
+    ----------
+    label : str
+        The family's label in the tables.
+    source : str
+        A scenario ``[ground_motion]`` source.
+    amplitude_scale : tuple of float
+        ``(low, high)`` for records.
+    time_scale : float
+        Time scaling of records.
+    path, units : str
+        Record file and its units.
+    rms_m_per_s2 : tuple of float
+        ``(low, high)`` for random motions.
+    duration_s, dt_s, f_low_hz, f_high_hz, omega_g_rad_per_s, zeta_g : float
+        Random motions (as in a scenario).
+    """
 
     label: str
     source: str
@@ -167,10 +185,28 @@ class MotionFamily:
 
     @property
     def is_random(self) -> bool:
+        """True for a random (generated) motion, False for a record.
+
+        Returns
+        -------
+        bool
+        """
         return self.source in RANDOM_SOURCES
 
     def ground_motion(self, amplitude_or_rms: float, seed: int) -> dict:
-        """The scenario's ``[ground_motion]`` changes for one draw."""
+        """The scenario's ``[ground_motion]`` changes for one draw.
+
+        Parameters
+        ----------
+        amplitude_or_rms : float
+            The drawn amplitude scale (records) or RMS (random motions).
+        seed : int
+            The draw's seed (random motions).
+
+        Returns
+        -------
+        dict
+        """
         g = {"source": self.source, "path": self.path, "units": self.units, "time_scale": self.time_scale,
              "duration_s": self.duration_s, "dt_s": self.dt_s, "f_low_hz": self.f_low_hz,
              "f_high_hz": self.f_high_hz, "omega_g_rad_per_s": self.omega_g_rad_per_s, "zeta_g": self.zeta_g,
@@ -181,7 +217,21 @@ class MotionFamily:
 
 @dataclass(frozen=True)
 class EnsembleSpec:
-    """A checked ensemble spec (module docstring). ``base`` is the base scenario."""
+    """A checked ensemble spec (module docstring). ``base`` is the base scenario.
+
+    Attributes
+    ----------
+    name, samples, seed, strategies, duration_s, backend
+        The ``[ensemble]`` keys of the spec (module docstring).
+    base, base_name
+        The base scenario and the name it was given by.
+    structure_distribution, structure_scatter, plant, damper_distribution, damper_scatter
+        How the plant is sampled (module docstring).
+    motions : tuple of MotionFamily
+        The motion families.
+    origin : str
+        Where the spec came from (in messages).
+    """
 
     name: str
     samples: int
@@ -201,7 +251,12 @@ class EnsembleSpec:
 
     def resolved_backend(self) -> str:
         """The backend the samples run on: ``auto`` is ``compiled`` where a C compiler can build
-        the closed loop, else ``fmu``."""
+        the closed loop, else ``fmu``.
+
+        Returns
+        -------
+        str
+        """
         if self.backend != "auto":
             return self.backend
         from . import compiled
@@ -209,6 +264,12 @@ class EnsembleSpec:
         return "compiled" if compiled.available(self.base.structure.stories) else "fmu"
 
     def to_dict(self) -> dict:
+        """The spec as nested dicts (the results file's header; ``origin`` left out).
+
+        Returns
+        -------
+        dict
+        """
         d = dataclasses.asdict(self)
         d["base"] = self.base.to_dict()
         d.pop("origin")
@@ -216,7 +277,12 @@ class EnsembleSpec:
 
     def spec_hash(self) -> str:
         """sha256 of the canonical spec and of the FMU package (``build.package_hash``): results
-        of another spec or of other FMU code never share a file."""
+        of another spec or of other FMU code never share a file.
+
+        Returns
+        -------
+        str
+        """
         from . import build
 
         text = json.dumps({"spec": self.to_dict(), "fmus": build.package_hash(), "backend": self.resolved_backend()},
@@ -225,7 +291,13 @@ class EnsembleSpec:
 
 
 def shipped_specs() -> dict:
-    """Name -> path of the specs shipped with the package (``cosim/data/ensembles``)."""
+    """Name -> path of the specs shipped with the package (``cosim/data/ensembles``).
+
+    Returns
+    -------
+    dict
+        Name -> path.
+    """
     folder = Path(__file__).resolve().parent / "data" / "ensembles"
     return {p.stem: p for p in sorted(folder.glob("*.toml"))}
 
@@ -281,7 +353,17 @@ def _scatter(where, key, value, distribution):
 
 
 def load_spec(path) -> EnsembleSpec:
-    """Read and check an ensemble spec (a TOML file, or a shipped one by name: ``default``)."""
+    """Read and check an ensemble spec (a TOML file, or a shipped one by name: ``default``).
+
+    Parameters
+    ----------
+    path : str or Path
+        A file, or the name of a shipped spec.
+
+    Returns
+    -------
+    EnsembleSpec
+    """
     path, data = sc.read_spec_file(path, shipped_specs(), EnsembleError, "ensemble spec")
     return spec_from_dict(data, origin=str(path), name=path.stem, base_dir=str(path.parent))
 
@@ -407,6 +489,17 @@ def sample_parameters(spec: EnsembleSpec, sample_id: int) -> dict:
     Returns ``{"motion": label, "parameters": {name: value}, "scenario_changes": {...}}`` with
     FMU names (``structure.mass[1]``, ``damper.boucwen.c0a``) and ``motion.amplitude_scale`` or
     ``motion.rms_m_per_s2``, ``motion.seed``.
+
+    Parameters
+    ----------
+    spec : EnsembleSpec
+        The spec.
+    sample_id : int
+        The sample.
+
+    Returns
+    -------
+    dict
     """
     rng = np.random.default_rng([spec.seed, sample_id])
     nominal = ex.structure_params(spec.base)
@@ -440,7 +533,22 @@ def sample_parameters(spec: EnsembleSpec, sample_id: int) -> dict:
 
 def sample_scenarios(spec: EnsembleSpec, sample_id: int, backend: str | None = None) -> dict:
     """Strategy key -> the checked Scenario of that strategy on sample ``sample_id``, on
-    ``backend`` (default: the spec's, resolved)."""
+    ``backend`` (default: the spec's, resolved).
+
+    Parameters
+    ----------
+    spec : EnsembleSpec
+        The spec.
+    sample_id : int
+        The sample.
+    backend : str, optional
+        Override of the spec's backend.
+
+    Returns
+    -------
+    dict
+        Strategy key -> Scenario.
+    """
     backend = backend or spec.resolved_backend()
     drawn = sample_parameters(spec, sample_id)
     base = spec.base.replace(**drawn["scenario_changes"])
@@ -486,6 +594,20 @@ def run_samples(spec: EnsembleSpec, sample_ids: Sequence[int], fmu_paths: dict) 
     sample in one batch call of the compiled loop, on the others one after another; a sample's
     row does not depend on which samples it was run with. ``wall_time_s``: the call's wall time
     shared out over its samples.
+
+    Parameters
+    ----------
+    spec : EnsembleSpec
+        The spec.
+    sample_ids : sequence of int
+        The samples.
+    fmu_paths : dict
+        Model name -> ``.fmu`` (FMU backend).
+
+    Returns
+    -------
+    list of dict
+        One row per sample.
     """
     t0 = time.perf_counter()
     backend = spec.resolved_backend()
@@ -516,12 +638,41 @@ def run_samples(spec: EnsembleSpec, sample_ids: Sequence[int], fmu_paths: dict) 
 
 
 def run_sample(spec: EnsembleSpec, sample_id: int, fmu_paths: dict) -> dict:
-    """The row of one sample (:func:`run_samples`)."""
+    """The row of one sample (:func:`run_samples`).
+
+    Parameters
+    ----------
+    spec : EnsembleSpec
+        The spec.
+    sample_id : int
+        The sample.
+    fmu_paths : dict
+        Model name -> ``.fmu`` (FMU backend).
+
+    Returns
+    -------
+    dict
+    """
     return run_samples(spec, [sample_id], fmu_paths)[0]
 
 
 def run_serial(spec: EnsembleSpec, sample_ids: Iterable[int], fmu_paths: dict) -> Iterable[dict]:
-    """The plain loop, no Dask: the reference the Dask run must equal bit for bit."""
+    """The plain loop, no Dask: the reference the Dask run must equal bit for bit.
+
+    Parameters
+    ----------
+    spec : EnsembleSpec
+        The spec.
+    sample_ids : iterable of int
+        The samples.
+    fmu_paths : dict
+        Model name -> ``.fmu`` (FMU backend).
+
+    Yields
+    ------
+    dict
+        One row per sample, in order.
+    """
     for i in sample_ids:
         yield run_sample(spec, i, fmu_paths)
 
@@ -634,7 +785,20 @@ def read_jsonl(path: Path, key: Callable[[dict], object], repair: bool = False) 
 
 
 def read_results(path: Path, repair: bool = False) -> tuple[dict | None, dict]:
-    """(header or None, {sample id: row}) of a results file (:func:`read_jsonl`)."""
+    """(header or None, {sample id: row}) of a results file (:func:`read_jsonl`).
+
+    Parameters
+    ----------
+    path : Path
+        ``samples.jsonl``.
+    repair : bool
+        Drop a torn last line (a crash while writing).
+
+    Returns
+    -------
+    tuple
+        ``(header or None, {sample id: row})``.
+    """
     return read_jsonl(path, lambda row: row["sample"], repair)
 
 
@@ -706,6 +870,34 @@ def run_ensemble(spec: EnsembleSpec, out_dir, *, scheduler: str | None = None, w
     each row is on disk (a test hook: raising KeyboardInterrupt there is a Ctrl-C). Every
     check (spec hash against an existing file, the scheduler connection) happens before the
     file is created. Returns ``{"path", "done", "new", "rows": {id: row}}``.
+
+    Parameters
+    ----------
+    spec : EnsembleSpec
+        The spec.
+    out_dir : str or Path
+        Results folder.
+    scheduler : str, optional
+        A Dask scheduler's address; default a local cluster.
+    workers : int, optional
+        Local cluster size.
+    fmu_dir : Path, optional
+        Built FMUs (FMU backend).
+    progress : callable, optional
+        ``progress(done, total)``.
+    on_row : callable, optional
+        ``on_row(row)`` after each row is on disk.
+    retries : int
+        Retries of a failed task.
+    connect_timeout_s : float
+        How long to wait for the scheduler [s].
+    _crash_marker, _crash_sample
+        Test hooks (a worker crash on a sample).
+
+    Returns
+    -------
+    dict
+        ``{"path", "done", "new", "rows": {id: row}}``.
     """
     out_dir = Path(out_dir)
     path = out_dir / RESULTS_FILE
@@ -794,6 +986,18 @@ def summarise(spec: EnsembleSpec, rows: dict) -> dict:
     Returns ``{"stats": [{"group", "strategy", "metric", "kind", "n", "p5", "median", "p95"}],
     "paired": [{"group", "strategy", "metric", "kind", "n", "share"}] (see :func:`_paired`),
     "failed": [sample ids with an error], "n": samples used}``; percentiles by numpy's linear rule.
+
+    Parameters
+    ----------
+    spec : EnsembleSpec
+        The spec.
+    rows : dict
+        Sample id -> row.
+
+    Returns
+    -------
+    dict
+        ``{"stats": [...], "paired": [...], "failed": [...], "n": int}`` as described above.
     """
     n = spec.base.structure.stories
     ok = [rows[i] for i in sorted(rows) if "results" in rows[i]]
@@ -900,7 +1104,22 @@ def _paired_tables(spec: EnsembleSpec, summary: dict, group: str) -> list:
 
 def write_summary(spec: EnsembleSpec, rows: dict, out_dir) -> dict:
     """``summary.csv`` (long format), ``summary.md``, box plots; returns ``{"files", "text"}``
-    with ``text`` the terminal tables (cells: median [5 %, 95 %])."""
+    with ``text`` the terminal tables (cells: median [5 %, 95 %]).
+
+    Parameters
+    ----------
+    spec : EnsembleSpec
+        The spec.
+    rows : dict
+        Sample id -> row.
+    out_dir : str or Path
+        Destination folder.
+
+    Returns
+    -------
+    dict
+        ``{"files": [...], "text": str}``.
+    """
     from .experiments import format_table, markdown_table
 
     out_dir = Path(out_dir)

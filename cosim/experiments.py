@@ -49,6 +49,15 @@ def fmu_folder(n_stories: int, fmu_dir: Optional[Path] = None, native_controller
 
     ``native_controller``: run the controller from ``MRControllerNative.fmu`` (the C build, same
     interface) instead of ``MRController.fmu``: taken from ``fmu_dir`` if it is there, else built.
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories of the FMUs to build.
+    fmu_dir : Path, optional
+        Use the FMUs there instead.
+    native_controller : bool
+        Also build (or use) MRControllerNative.fmu, and run it as the controller.
     """
     with tempfile.TemporaryDirectory(prefix="mrcosim_fmus_") as tmp:
         if fmu_dir is not None:
@@ -68,12 +77,35 @@ def fmu_folder(n_stories: int, fmu_dir: Optional[Path] = None, native_controller
 
 
 def instances(s: sc.Scenario) -> dict:
+    """The instances of a scenario: the structure, and the damper and controller unless disabled.
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+
+    Returns
+    -------
+    dict
+        Instance name -> model name.
+    """
     if not s.damper.enabled:
         return {"structure": "ShearFrame"}
     return {"structure": "ShearFrame", "damper": "MRDamper", "controller": "MRController"}
 
 
 def structure_params(s: sc.Scenario):
+    """The scenario's structure, with the default values where it gives none.
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+
+    Returns
+    -------
+    ShearFrameParams
+    """
     from fmus.structure import shear_frame_models as sfm
 
     st = s.structure
@@ -83,11 +115,38 @@ def structure_params(s: sc.Scenario):
 
 
 def duration_of(s: sc.Scenario, motion) -> float:
+    """The simulated duration: the scenario's, or the motion's when the scenario says 0.
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+    motion : GroundMotion
+        Its ground motion.
+
+    Returns
+    -------
+    float
+        Duration [s].
+    """
     return s.simulation.duration_s if s.simulation.duration_s > 0 else motion.duration_s
 
 
 def simulation(s: sc.Scenario, fmu_paths: dict) -> tuple:
-    """The scenario's system, not yet run: ``(CoSimulation, duration [s])``."""
+    """The scenario's system, not yet run: ``(CoSimulation, duration [s])``.
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+    fmu_paths : dict
+        Model name -> ``.fmu`` (FMU backend).
+
+    Returns
+    -------
+    tuple
+        ``(CoSimulation, duration_s)``.
+    """
     motion = sc.ground_motion(s)
     params = sc.fmu_parameters(s)
     if s.damper.enabled:
@@ -114,7 +173,22 @@ def _with_response(result, s: sc.Scenario) -> tuple:
 
 def run_scenario(s: sc.Scenario, fmu_paths: dict, progress: Optional[Callable] = None):
     """Run one scenario; return (CoSimResult, metrics.Response or None if the scenario's
-    ``outputs`` leave out signals the metrics need)."""
+    ``outputs`` leave out signals the metrics need).
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+    fmu_paths : dict
+        Model name -> ``.fmu`` (FMU backend; ignored by the others).
+    progress : callable, optional
+        ``progress(k, n_steps)``.
+
+    Returns
+    -------
+    tuple
+        ``(CoSimResult, Response or None)``.
+    """
     sim, duration = simulation(s, fmu_paths)
     record = list(s.simulation.outputs) or None
     result = sim.run(duration, record=record, decimation=s.simulation.decimation, progress=progress)
@@ -125,7 +199,20 @@ def run_scenarios(scenarios, fmu_paths: Optional[dict] = None) -> list:
     """Run many scenarios; for each, ``(CoSimResult, Response or None)`` or the exception its
     run raised (the others still run). Those of backend ``compiled`` go to the compiled loop in
     one call (:func:`cosim.compiled.run_batch`; one call per number of stories); the others run
-    one after another on their backend (``fmu_paths``: the FMUs of the ``fmu`` backend)."""
+    one after another on their backend (``fmu_paths``: the FMUs of the ``fmu`` backend).
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+        The runs (compiled ones are batched).
+    fmu_paths : dict, optional
+        Model name -> ``.fmu`` (FMU backend).
+
+    Returns
+    -------
+    list
+        Per scenario, ``(CoSimResult, Response or None)`` or the exception it raised.
+    """
     from . import compiled
 
     prepared, out = {}, [None] * len(scenarios)
@@ -150,6 +237,19 @@ def run_scenarios(scenarios, fmu_paths: Optional[dict] = None) -> list:
 
 
 def response_of(result, s: sc.Scenario) -> metrics.Response:
+    """The :class:`~cosim.metrics.Response` of a run of scenario ``s``.
+
+    Parameters
+    ----------
+    result : CoSimResult
+        The run.
+    s : Scenario
+        Its scenario (stories, masses, whether there is a damper).
+
+    Returns
+    -------
+    Response
+    """
     n = s.structure.stories
 
     def floors(name):
@@ -166,6 +266,22 @@ def response_of(result, s: sc.Scenario) -> metrics.Response:
 
 
 def case_scenario(base: sc.Scenario, changes: dict) -> sc.Scenario:
+    """The scenario of one comparison case: ``base`` with the case's changes.
+
+    ``passive_voltage_V = None`` stands for the damper's ``v_max_V``; ``frozen`` sets every
+    adaptation gain to 0 (:data:`FROZEN_GAINS`).
+
+    Parameters
+    ----------
+    base : Scenario
+        The base scenario.
+    changes : dict
+        Section -> field changes (``COMPARE_CASES``).
+
+    Returns
+    -------
+    Scenario
+    """
     changes = {k: dict(v) for k, v in changes.items()}
     ctl = changes.get("controller", {})
     if ctl.get("passive_voltage_V", 0.0) is None:
@@ -180,6 +296,25 @@ def case_scenario(base: sc.Scenario, changes: dict) -> sc.Scenario:
 
 @dataclass
 class CaseResult:
+    """One strategy on one motion, as ``mr-cosim compare`` reports it.
+
+    Attributes
+    ----------
+    key : str
+        Case key (``COMPARE_CASES``).
+    label : str
+        Its label in the tables.
+    motion : str
+        ``"El Centro"`` or ``"random"``.
+    summary : dict
+        :func:`cosim.metrics.summary` of the run.
+    criteria : dict
+        The Ohtori et al. (2004) criteria against the uncontrolled run.
+    result : CoSimResult, optional
+        The recorded signals.
+    response : Response, optional
+        The run's response.
+    """
     key: str
     label: str
     motion: str
@@ -206,6 +341,19 @@ def _table_rows(cases: list, n: int) -> tuple[list, list]:
 
 
 def format_table(header, rows) -> str:
+    """A plain-text table with aligned columns (the terminal's).
+
+    Parameters
+    ----------
+    header : sequence of str
+        Column titles.
+    rows : sequence of sequence of str
+        The cells.
+
+    Returns
+    -------
+    str
+    """
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
     line = "  ".join(h.ljust(w) for h, w in zip(header, widths))
     out = [line, "  ".join("-" * w for w in widths)]
@@ -214,6 +362,19 @@ def format_table(header, rows) -> str:
 
 
 def markdown_table(header, rows) -> str:
+    """A Markdown table (``summary.md``).
+
+    Parameters
+    ----------
+    header : sequence of str
+        Column titles.
+    rows : sequence of sequence of str
+        The cells.
+
+    Returns
+    -------
+    str
+    """
     out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     out += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(out)
@@ -226,6 +387,26 @@ def compare(base: sc.Scenario, out_dir: Path, fmu_paths: dict, progress: Optiona
     Writes into ``out_dir``: ``summary.csv``, ``summary.md``, ``compare.json``, one CSV of time
     histories per run under ``runs/``, and the PNG figures. Returns
     ``{"cases": [CaseResult], "files": [...], "table": str}``.
+
+    Parameters
+    ----------
+    base : Scenario
+        The base scenario (El Centro); the random motion is :data:`RANDOM_MOTION`.
+    out_dir : Path
+        Destination folder.
+    fmu_paths : dict
+        Model name -> ``.fmu`` (FMU backend).
+    progress : callable, optional
+        ``progress(desc, total)`` -> a progress callback per run.
+    cases : sequence
+        The strategies (``COMPARE_CASES``).
+    motions : sequence of str
+        Which of ``"El Centro"``, ``"random"``.
+
+    Returns
+    -------
+    dict
+        ``{"cases": [CaseResult], "files": [...], "table": str}``.
     """
     out_dir = Path(out_dir)
     bases = {"El Centro": base, "random": base.replace(ground_motion=RANDOM_MOTION)}
@@ -316,6 +497,22 @@ def _compare_figures(results, out_dir: Path, n: int) -> list:
 
 
 def parameter_figure(result, path: Path, title: str) -> Path:
+    """The controller's estimates over time, relative to their initial values (the paper's Fig 4).
+
+    Parameters
+    ----------
+    result : CoSimResult
+        A run with the controller's outputs recorded.
+    path : Path
+        The PNG to write.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    Path
+        The PNG written.
+    """
     from fmus.controller.mr_controller_fmu import DAMPER_NAMES
 
     est = {f"damper.{n}": result[f"controller.damper_estimate.{n}"] for n in DAMPER_NAMES}
@@ -327,7 +524,13 @@ def parameter_figure(result, path: Path, title: str) -> Path:
 def identification_parameters() -> dict:
     """MRController.fmu parameters of an identification experiment: the plain normalised
     gradient law (``mr_controller_laws.IDENTIFICATION_EXPERIMENT``) instead of the tuned control
-    design's slow, settled identification."""
+    design's slow, settled identification.
+
+    Returns
+    -------
+    dict
+        MRController.fmu name -> value.
+    """
     from fmus.controller import mr_controller_fmu, mr_controller_laws
 
     return mr_controller_fmu.fmu_parameters(mr_controller_laws.IDENTIFICATION_EXPERIMENT)
@@ -344,6 +547,28 @@ def hysteresis(out_dir: Path, fmu_paths: dict, amplitude_m: float = 0.015, frequ
     voltage (passive strategy at that voltage, :func:`identification_parameters`); its
     ``estimated_force`` is the force predicted by the adaptively identified LuGre model. Plots
     the last period of each.
+
+    Parameters
+    ----------
+    out_dir : Path
+        Destination folder.
+    fmu_paths : dict
+        Model name -> ``.fmu``.
+    amplitude_m, frequency_hz : float
+        The sinusoid [m, Hz] (the paper's test: 1.5 cm, 2.5 Hz).
+    voltages : sequence of float
+        Constant voltages [V].
+    duration_s, step_s : float
+        Each run's length and communication step [s].
+    preset : str
+        The plant damper's preset.
+    progress : callable, optional
+        ``progress(desc, total)`` -> a progress callback per run.
+
+    Returns
+    -------
+    dict
+        The loops and the files written.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

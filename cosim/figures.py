@@ -65,7 +65,18 @@ CONVERGENCE_SIZE_IN = (10.0, 3.2)
 
 
 def time_histories_size_in(n_floors: int) -> tuple[float, float]:
-    """Default size of :func:`time_histories` [in]: 10 wide, 1 + 2 per floor high."""
+    """Default size of :func:`time_histories` [in]: 10 wide, 1 + 2 per floor high.
+
+    Parameters
+    ----------
+    n_floors : int
+        Floors (subplots).
+
+    Returns
+    -------
+    tuple of float
+        ``(width, height)`` [in].
+    """
     return (10.0, 1.0 + 2.0 * n_floors)
 
 
@@ -261,6 +272,11 @@ def time_histories(times, series: Mapping[str, np.ndarray], path, title: str, yl
         Label of every y axis, with its unit, e.g. ``"absolute acceleration [m/s²]"``.
     figsize, dpi
         Size [in] (default :func:`time_histories_size_in`) and resolution.
+
+    Returns
+    -------
+    Path
+        The PNG written.
     """
     path = _check_path(path)
     _nonempty("series", series)
@@ -328,6 +344,11 @@ def parameter_convergence(time, estimates: Mapping[str, np.ndarray],
     title, figsize, dpi
         Figure title, size [in] (default :data:`CONVERGENCE_SIZE_IN` per panel row) and
         resolution.
+
+    Returns
+    -------
+    Path
+        The PNG written.
     """
     path = _check_path(path)
     _nonempty("estimates", estimates)
@@ -414,6 +435,11 @@ def force_velocity_loops(loops, path, title: str, predicted=None, *, figsize=Non
         Must have as many loops as ``loops``. None: one panel.
     figsize, dpi
         Size [in] (default :data:`LOOPS_SIZE_IN`, or 7.2 x 4.8 for one panel) and resolution.
+
+    Returns
+    -------
+    Path
+        The PNG written.
     """
     path = _check_path(path)
     measured = _loops("loops", loops)

@@ -27,7 +27,23 @@ STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 
 
 class FmuCallError(RuntimeError):
-    """An FMI call returned Discard, Error or Fatal."""
+    """An FMI call returned Discard, Error or Fatal.
+
+    Parameters
+    ----------
+    instance : str
+        Instance name.
+    function : str
+        The FMI function, e.g. ``"fmi2DoStep"``.
+    time : float or None
+        Simulated time of the call [s].
+    status : int or None
+        FMI status returned (None: the call raised otherwise).
+    messages : sequence of str
+        The FMU's last log messages.
+    detail : str
+        What else is known (e.g. the exception text when there is no status).
+    """
 
     def __init__(self, instance: str, function: str, time: Optional[float], status: Optional[int],
                  messages: Sequence[str], detail: str = ""):
@@ -41,6 +57,17 @@ class FmuCallError(RuntimeError):
 
 @dataclass(frozen=True)
 class LogMessage:
+    """One message an FMU logged.
+
+    Parameters
+    ----------
+    status : int
+        FMI status of the message.
+    category : str
+        Log category.
+    message : str
+        The text.
+    """
     status: int
     category: str
     message: str
@@ -61,6 +88,11 @@ def release_pythonfmu_state(dll) -> None:
     pointer while everything is alive, so both later calls see an empty pointer. Harmless if
     other instances of the same library are still alive (each holds its own reference) and for
     FMUs that do not export the function.
+
+    Parameters
+    ----------
+    dll : ctypes.CDLL
+        The FMU's loaded binary (fmpy's ``FMU2Slave.dll``).
     """
     try:
         fn = dll.finalizePythonInterpreter
@@ -81,6 +113,17 @@ class FmuInstance:
             messages are collected in :attr:`messages`, not printed).
         unzip_dir: an extracted copy to reuse (several instances of one FMU); by default the FMU
             is extracted into a temporary folder removed by :meth:`free`.
+
+    Parameters
+    ----------
+    fmu_path : str or Path
+        The ``.fmu`` file.
+    instance_name : str
+        Instance name (in every error).
+    logging_on : bool
+        FMU logging; messages are collected in :attr:`messages`.
+    unzip_dir : str or Path, optional
+        An already extracted copy of the FMU (shared by many instances).
     """
 
     def __init__(self, fmu_path, instance_name: str, logging_on: bool = True, unzip_dir=None):
@@ -120,11 +163,30 @@ class FmuInstance:
         self.messages.append(LogMessage(int(status), (category or b"").decode("utf-8", "replace"), text))
 
     def messages_text(self) -> list[str]:
+        """The log messages received so far, as text.
+
+        Returns
+        -------
+        list of str
+        """
         return [str(m) for m in self.messages]
 
     # -- calls ---------------------------------------------------------------------------------
     def call(self, function: str, fn):
-        """Run an fmpy call; turn any failure into FmuCallError naming instance, call and time."""
+        """Run an fmpy call; turn any failure into FmuCallError naming instance, call and time.
+
+        Parameters
+        ----------
+        function : str
+            FMI function name (in the error).
+        fn : callable
+            The fmpy call, without arguments.
+
+        Returns
+        -------
+        object
+            What ``fn`` returns.
+        """
         try:
             return fn()
         except FmuCallError:
@@ -135,13 +197,37 @@ class FmuInstance:
                                "" if status is not None else str(exc)) from exc
 
     def vrs(self, names: Sequence[str]) -> list[int]:
+        """The value references of variables.
+
+        Parameters
+        ----------
+        names : sequence of str
+            Variable names.
+
+        Returns
+        -------
+        list of int
+
+        Raises
+        ------
+        KeyError
+            Naming the instance, the missing variables and the file.
+        """
         missing = [n for n in names if n not in self.variables]
         if missing:
             raise KeyError(f"{self.name}: no variable(s) {missing} in {self.path.name}")
         return [self.variables[n].valueReference for n in names]
 
     def setup(self, start_time: float = 0.0, parameters: Optional[dict] = None) -> None:
-        """setupExperiment, set parameters, enter and exit initialisation mode."""
+        """setupExperiment, set parameters, enter and exit initialisation mode.
+
+        Parameters
+        ----------
+        start_time : float
+            Start time [s].
+        parameters : dict, optional
+            Parameter name -> value, set in initialisation mode.
+        """
         self.time = start_time
         self.call("fmi2SetupExperiment", lambda: self.fmu.setupExperiment(startTime=start_time))
         self.call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
@@ -150,6 +236,13 @@ class FmuInstance:
         self.call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
 
     def set(self, values: dict) -> None:
+        """Set variables (Real and Integer) by name.
+
+        Parameters
+        ----------
+        values : dict
+            Variable name -> value.
+        """
         reals = {k: v for k, v in values.items() if self.variables[k].type == "Real"} if values else {}
         ints = {k: v for k, v in values.items() if self.variables[k].type == "Integer"} if values else {}
         if reals:
@@ -160,6 +253,18 @@ class FmuInstance:
             self.call("fmi2SetInteger", lambda: self.fmu.setInteger(vr, [int(v) for v in ints.values()]))
 
     def get(self, names: Sequence[str]) -> list:
+        """The current values of variables (Real and Integer).
+
+        Parameters
+        ----------
+        names : sequence of str
+            Variable names.
+
+        Returns
+        -------
+        list
+            The values, in the order of ``names``.
+        """
         reals = [n for n in names if self.variables[n].type == "Real"]
         out = {}
         if reals:
@@ -172,10 +277,25 @@ class FmuInstance:
         return [out[n] for n in names]
 
     def do_step(self, t: float, h: float) -> None:
+        """One ``fmi2DoStep`` from ``t`` over ``h``.
+
+        Parameters
+        ----------
+        t : float
+            Communication point [s].
+        h : float
+            Step size [s].
+        """
         self.time = t
         self.call("fmi2DoStep", lambda: self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h))
 
     def output_names(self) -> list[str]:
+        """The names of the FMU's outputs, in model-description order.
+
+        Returns
+        -------
+        list of str
+        """
         return [v.name for v in self.model_description.modelVariables if v.causality == "output"]
 
     @property

@@ -299,6 +299,10 @@ class GroundMotion:
             Factor on the time axis, finite and > 0.
         amplitude_scale : float
             Factor on the accelerations, finite (negative flips the polarity).
+
+        Returns
+        -------
+        GroundMotion
         """
         ts = _check_positive("time_scale", time_scale, "")
         amp = _check_finite("amplitude_scale", amplitude_scale)
@@ -325,6 +329,16 @@ class GroundMotion:
         that sample exactly (see ``_SNAP_ABS_TOL``). A scalar gives a float (pure-Python path,
         cheap enough to call per step), an array gives an array of the same shape; both paths
         give the same bits.
+
+        Parameters
+        ----------
+        t_s : float or array_like
+            Time(s) [s].
+
+        Returns
+        -------
+        float or ndarray
+            Acceleration(s) [m/s^2]; 0 outside the record.
         """
         if isinstance(t_s, (float, int)) and not isinstance(t_s, bool):
             t = float(t_s)
@@ -376,6 +390,10 @@ class GroundMotion:
             Last time [s] to cover, finite and >= 0; default the record's duration. Points
             beyond the record are zero. The number of points is ``floor(duration_s/dt_s) + 1``
             (a ratio within rounding of an integer counts as that integer).
+
+        Returns
+        -------
+        ndarray
         """
         dt = _check_positive("dt_s", dt_s, "s")
         duration = (self.duration_s if duration_s is None
@@ -408,6 +426,15 @@ def read_at2(path) -> GroundMotion:
     ``NPTS=   5372, DT=   .0100 SEC`` (the older NGA-West1 form ``5372  .0100  NPTS, DT`` is
     also accepted), then NPTS accelerations in g, any number per line, whitespace separated.
     The values are converted to m/s^2 with :data:`STANDARD_GRAVITY_M_PER_S2`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    GroundMotion
 
     Raises
     ------
@@ -492,6 +519,10 @@ def read_csv(path, units="g", time_column=True, *, dt_s=None) -> GroundMotion:
         Whether the first column is time.
     dt_s : float, optional (keyword)
         Sample interval [s] when ``time_column=False``; not allowed otherwise.
+
+    Returns
+    -------
+    GroundMotion
 
     Raises
     ------
@@ -682,6 +713,15 @@ def elcentro(source="chopra") -> GroundMotion:
     samples, dt 0.01 s, PGA 0.2808 g). The files are package data of ``cosim`` in
     ``data/ground_motions/`` (provenance and licences in the README there). The result is
     immutable and cached. For the default benchmark compress it: ``elcentro().scaled(0.2)``.
+
+    Parameters
+    ----------
+    source : {"chopra", "peer"}
+        Which digitisation.
+
+    Returns
+    -------
+    GroundMotion
     """
     if source not in _ELCENTRO:
         raise ValueError(f"source = {source!r}: must be one of {', '.join(map(repr, _ELCENTRO))}")
@@ -721,6 +761,10 @@ def band_limited_white_noise(duration_s, dt_s, f_low_hz, f_high_hz, rms_m_per_s2
         Requested RMS [m/s^2], finite, >= 0 (0 gives a motion of zeros).
     seed : int
         Seed >= 0 for ``numpy.random.default_rng``.
+
+    Returns
+    -------
+    GroundMotion
     """
     duration_s, dt_s, n = _check_duration_dt(duration_s, dt_s)
     f_low = _check_nonnegative("f_low_hz", f_low_hz, "Hz")
@@ -765,6 +809,18 @@ def kanai_tajimi_state_space(omega_g_rad_per_s, zeta_g):
     ``y'' + 2 zeta_g omega_g y' + omega_g^2 y = w(t)``, output the ground acceleration
     ``a = omega_g^2 y + 2 zeta_g omega_g y'``, i.e. ``A = [[0, 1], [-omega_g^2, -2 zeta_g
     omega_g]]``, ``B = [0, 1]^T``, ``C = [omega_g^2, 2 zeta_g omega_g]``, no feedthrough.
+
+    Parameters
+    ----------
+    omega_g_rad_per_s : float
+        Ground frequency [rad/s].
+    zeta_g : float
+        Ground damping ratio.
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(A, B, C)``.
     """
     w = _check_positive("omega_g_rad_per_s", omega_g_rad_per_s, "rad/s")
     z = _check_positive("zeta_g", zeta_g, "")
@@ -789,6 +845,15 @@ def kanai_tajimi_discrete_model(omega_g_rad_per_s, zeta_g, dt_s):
     phi : (2, 2) ndarray
     q_d : (2, 2) ndarray, symmetric positive definite
     c : (1, 2) ndarray, output row (``a_k = c x_k``)
+
+    Parameters
+    ----------
+    omega_g_rad_per_s : float
+        Ground frequency [rad/s].
+    zeta_g : float
+        Ground damping ratio.
+    dt_s : float
+        Sample step [s].
     """
     dt = _check_positive("dt_s", dt_s, "s")
     a, b, c = kanai_tajimi_state_space(omega_g_rad_per_s, zeta_g)
@@ -835,6 +900,10 @@ def kanai_tajimi(duration_s, dt_s, omega_g_rad_per_s, zeta_g, rms_m_per_s2,
         Requested RMS [m/s^2], >= 0.
     seed : int
         Seed >= 0 for ``numpy.random.default_rng``.
+
+    Returns
+    -------
+    GroundMotion
     """
     duration_s, dt_s, n = _check_duration_dt(duration_s, dt_s)
     w = _check_positive("omega_g_rad_per_s", omega_g_rad_per_s, "rad/s")

@@ -272,6 +272,17 @@ class Response:
 
         ``d_1 = x_1`` (the first story spans ground to floor 1, x relative to the ground) and
         ``d_i = x_i - x_{i-1}`` for i >= 2.
+
+        Parameters
+        ----------
+        time_s, displacement_m, velocity_m_per_s, abs_accel_m_per_s2, masses_kg
+            As the attributes of :class:`Response` of the same names.
+        damper_force_N, damper_velocity_m_per_s, damper_stroke_m, story_heights_m
+            As the attributes of the same names; all three damper arrays or none.
+
+        Returns
+        -------
+        Response
         """
         x = _as_float_array("displacement_m", displacement_m)
         if x.ndim != 2:
@@ -296,6 +307,18 @@ def normed_value(time_s, values) -> np.ndarray | float:
     an (N,) array. The grid may be non-uniform. Discretisation error of the integral on a
     uniform step h: at most ``t_f h^2 max|(y^2)''| / 12``; zero for piecewise-linear ``y^2`` and
     for ``sin^2`` over whole periods (see the module docstring).
+
+    Parameters
+    ----------
+    time_s : array_like, shape (T,)
+        Times [s].
+    values : array_like, shape (T, ...)
+        The signal(s).
+
+    Returns
+    -------
+    ndarray or float
+        The normed value per column.
     """
     t = np.asarray(time_s, dtype=float)
     y = np.asarray(values, dtype=float)
@@ -312,12 +335,32 @@ def normed_value(time_s, values) -> np.ndarray | float:
 
 
 def base_shear_N(r: Response) -> np.ndarray:
-    """Base shear history ``F_b(t) = sum_i m_i xa_i''(t)`` [N], shape (T,)."""
+    """Base shear history ``F_b(t) = sum_i m_i xa_i''(t)`` [N], shape (T,).
+
+    Parameters
+    ----------
+    r : Response
+        One run.
+
+    Returns
+    -------
+    ndarray, shape (T,)
+    """
     return r.abs_accel_m_per_s2 @ np.asarray(r.masses_kg)
 
 
 def seismic_weight_N(r: Response) -> float:
-    """Seismic weight ``W = g sum_i m_i`` [N], g = standard gravity 9.80665 m/s^2."""
+    """Seismic weight ``W = g sum_i m_i`` [N], g = standard gravity 9.80665 m/s^2.
+
+    Parameters
+    ----------
+    r : Response
+        One run.
+
+    Returns
+    -------
+    float
+    """
     return STANDARD_GRAVITY_M_PER_S2 * math.fsum(r.masses_kg)
 
 
@@ -355,6 +398,16 @@ def summary(r: Response) -> dict:
     ``peak_damper_force_N``, ``rms_damper_force_N``, ``peak_damper_stroke_m``,
     ``peak_damper_velocity_m_per_s``, ``peak_damper_power_W`` (``max_t |f x_d'|``) and
     ``rms_damper_power_W``: None for a run without a damper.
+
+    Parameters
+    ----------
+    r : Response
+        One run.
+
+    Returns
+    -------
+    dict
+        Peak and RMS accelerations per floor, peak drift and force, and what else is known.
     """
     t = r.time_s
     shear = base_shear_N(r)

@@ -83,7 +83,12 @@ def simulate_monolithic(ground, duration_s: float, dt_s: float = 1e-3, *,
         preset (the FMU's default plant).
     voltage_V : float
         Constant command voltage [V], clipped to ``[0, v_max_V]`` like the damper does.
-    method, rtol : solve_ivp settings; ``atol_scale`` multiplies :data:`ATOL`.
+    v_max_V : float
+        The damper's maximum voltage [V] (default: the Spencer damper's).
+    method, rtol : str, float
+        solve_ivp settings.
+    atol_scale : float
+        Multiplies :data:`ATOL`.
     max_step_s : float, optional
         Passed to solve_ivp (e.g. the record's sample interval, so no kink of a linearly
         interpolated record is stepped over blindly); default: no limit.

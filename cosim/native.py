@@ -87,7 +87,18 @@ def _table(n_stories: int) -> list:
 
 
 def source_digest(n_stories: int) -> str:
-    """Hash of everything the binary is built from (sources, headers, variable table)."""
+    """Hash of everything the binary is built from (sources, headers, variable table).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    str
+        Hex digest.
+    """
     digest = hashlib.sha256()
     for folder in ("src", "include"):
         for path in sorted((NATIVE_DIR / folder).glob("*.[ch]")):
@@ -100,12 +111,33 @@ def source_digest(n_stories: int) -> str:
 
 
 def guid(n_stories: int) -> str:
-    """A GUID that changes whenever the sources or the interface change (FMI 2.0 sec 2.2.1)."""
+    """A GUID that changes whenever the sources or the interface change (FMI 2.0 sec 2.2.1).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    str
+    """
     return "{" + str(uuid.UUID(source_digest(n_stories)[:32])) + "}"
 
 
 def model_header(n_stories: int) -> str:
-    """``mrc_model.h``: the variable table as C data, for ``fmi2_mrcontroller.c``."""
+    """``mrc_model.h``: the variable table as C data, for ``fmi2_mrcontroller.c``.
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    str
+        The C text.
+    """
     table = _table(n_stories)
     index = {s.name: i for i, s in enumerate(table)}
     n_inputs = sum(1 for s in table if s.causality == "input")
@@ -183,7 +215,18 @@ def _initial_dependencies(name: str, index: dict) -> list:
 
 
 def model_description(n_stories: int) -> str:
-    """``modelDescription.xml`` of MRControllerNative.fmu, from the Python build's table."""
+    """``modelDescription.xml`` of MRControllerNative.fmu, from the Python build's table.
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    str
+        The XML text.
+    """
     table = _table(n_stories)
     index = {s.name: i for i, s in enumerate(table)}
     q = quoteattr
@@ -247,7 +290,12 @@ def model_description(n_stories: int) -> str:
 
 
 def c_compiler() -> Optional[str]:
-    """The machine's C compiler (``$CC``, else cc or gcc), or None."""
+    """The machine's C compiler (``$CC``, else cc or gcc), or None.
+
+    Returns
+    -------
+    str or None
+    """
     for candidate in (os.environ.get("CC"), "cc", "gcc"):
         if candidate and shutil.which(candidate):
             return shutil.which(candidate)
@@ -300,7 +348,20 @@ def update_law_header(check: bool = False) -> bool:
 
 
 def write_sources(dest: Path, n_stories: int) -> list[Path]:
-    """Copy the C sources and headers and write the generated ``mrc_model.h`` into ``dest``."""
+    """Copy the C sources and headers and write the generated ``mrc_model.h`` into ``dest``.
+
+    Parameters
+    ----------
+    dest : Path
+        Destination folder (created).
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
     dest.mkdir(parents=True, exist_ok=True)
     written = []
     for name in SOURCE_FILES + HEADER_FILES:
@@ -317,7 +378,26 @@ def compile_shared_library(sources_dir: Path, out: Path, compiler: Optional[str]
     """Compile the FMU's sources into one shared library ``out``; raise RuntimeError with the
     compiler's messages if it fails (or, with ``warnings_as_errors``, if it warns: the sources
     are warning-free with gcc 12 at -Wall -Wextra -pedantic, tested; another compiler's
-    warnings are passed on as a Python warning)."""
+    warnings are passed on as a Python warning).
+
+    Parameters
+    ----------
+    sources_dir : Path
+        The folder :func:`write_sources` filled.
+    out : Path
+        The library to write.
+    compiler : str, optional
+        Default: :func:`c_compiler`.
+    extra_flags : sequence of str
+        Flags after :data:`CFLAGS`.
+    warnings_as_errors : bool
+        Add ``-Werror``.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
     cc = compiler or c_compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (set CC or install gcc): MRControllerNative.fmu "
@@ -349,6 +429,20 @@ def build_native_fmu(out_dir: Path | str = Path("build") / "fmus", n_stories: in
 
     ``win64``: True requires the mingw-w64 cross compiler, None adds the win64 binary when the
     compiler is installed, False never.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Destination folder.
+    n_stories : int
+        Stories (fixed in the FMU).
+    win64 : bool, optional
+        True: require the win64 binary; False: none; None: where the cross compiler is found.
+
+    Returns
+    -------
+    Path
+        The FMU written.
     """
     from .build import check_stories
 

@@ -86,6 +86,23 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class Simulation:
+    """The ``[simulation]`` section.
+
+    Attributes
+    ----------
+    step_s : float
+        Communication step [s].
+    duration_s : float
+        0: the length of the ground motion.
+    order : str
+        A key of ``ORDERS``.
+    backend : str
+        A key of ``BACKENDS``.
+    decimation : int
+        Record every n-th step.
+    outputs : tuple of str
+        Recorded ``instance.variable`` names; empty: every output.
+    """
     step_s: float = DEFAULT_STEP_S
     duration_s: float = 0.0
     order: str = "gauss-seidel"
@@ -96,6 +113,15 @@ class Simulation:
 
 @dataclass(frozen=True)
 class Structure:
+    """The ``[structure]`` section.
+
+    Attributes
+    ----------
+    stories : int
+        Number of stories.
+    masses_kg, stiffnesses_N_per_m, damping_N_s_per_m : tuple of float
+        Per story; empty: the default structure for this many stories.
+    """
     stories: int = 3
     masses_kg: tuple = ()
     stiffnesses_N_per_m: tuple = ()
@@ -104,6 +130,19 @@ class Structure:
 
 @dataclass(frozen=True)
 class Damper:
+    """The ``[damper]`` section.
+
+    Attributes
+    ----------
+    enabled : bool
+        False: the uncontrolled structure.
+    preset : str
+        A key of ``mr_damper_models.PRESETS``.
+    v_max_V : float
+        Maximum voltage [V].
+    parameters : dict
+        MRDamper.fmu parameters by FMU name.
+    """
     enabled: bool = True
     preset: str = "spencer1997"
     v_max_V: float = V_MAX_SPENCER_V
@@ -112,6 +151,17 @@ class Damper:
 
 @dataclass(frozen=True)
 class Controller:
+    """The ``[controller]`` section.
+
+    Attributes
+    ----------
+    strategy : str
+        A key of :data:`STRATEGIES`.
+    passive_voltage_V : float
+        Voltage of the passive strategy [V].
+    parameters : dict
+        MRController.fmu parameters by FMU name.
+    """
     strategy: str = "adaptive"
     passive_voltage_V: float = 1.0
     parameters: dict = field(default_factory=dict)
@@ -119,6 +169,23 @@ class Controller:
 
 @dataclass(frozen=True)
 class GroundMotionSpec:
+    """The ``[ground_motion]`` section (keys and defaults in the module docstring).
+
+    Attributes
+    ----------
+    source : str
+        A key of :data:`SOURCES`.
+    path, units : str
+        File and its units (``at2``, ``csv``).
+    time_scale, pga_g, amplitude_scale : float
+        Scaling of records.
+    duration_s, dt_s, f_low_hz, f_high_hz, rms_m_per_s2 : float
+        Random motions.
+    seed : int
+        Random motions.
+    omega_g_rad_per_s, zeta_g : float
+        Kanai-Tajimi filter.
+    """
     source: str = "elcentro"
     path: str = ""
     units: str = "g"
@@ -137,6 +204,17 @@ class GroundMotionSpec:
 
 @dataclass(frozen=True)
 class Scenario:
+    """A whole scenario: one section per table of the file.
+
+    Attributes
+    ----------
+    name : str
+        The scenario's name.
+    simulation, structure, damper, controller, ground_motion
+        The sections.
+    base_dir : str
+        Folder that relative paths are relative to.
+    """
     name: str = "default"
     simulation: Simulation = Simulation()
     structure: Structure = Structure()
@@ -146,7 +224,12 @@ class Scenario:
     base_dir: str = "."
 
     def replace(self, **sections) -> "Scenario":
-        """A copy with sections replaced; keyword values may be dicts of field changes."""
+        """A copy with sections replaced; keyword values may be dicts of field changes.
+
+        Returns
+        -------
+        Scenario
+        """
         changes = {}
         for name, value in sections.items():
             current = getattr(self, name)
@@ -154,6 +237,12 @@ class Scenario:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
+        """The scenario as nested dicts (for the JSON records; ``base_dir`` left out).
+
+        Returns
+        -------
+        dict
+        """
         d = dataclasses.asdict(self)
         d.pop("base_dir")
         return d
@@ -220,7 +309,20 @@ def _positive(where, key, value, strict=True):
 
 
 def validate(s: Scenario, origin: str = "scenario") -> Scenario:
-    """Check ranges and cross-field rules; return ``s`` unchanged or raise ScenarioError."""
+    """Check ranges and cross-field rules; return ``s`` unchanged or raise ScenarioError.
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+    origin : str
+        Where it came from (in messages).
+
+    Returns
+    -------
+    Scenario
+        ``s``.
+    """
     sim = s.simulation
     w = f"{origin} [simulation]"
     _positive(w, "step_s", sim.step_s)
@@ -284,7 +386,24 @@ def validate(s: Scenario, origin: str = "scenario") -> Scenario:
 def read_spec_file(path, shipped: dict, error: type, what: str) -> tuple:
     """``(path, parsed TOML)`` of a spec file, or of a shipped one by name (``shipped``: name ->
     path); ``error(message)`` naming the file for a missing, unreadable or malformed one.
-    Shared by scenarios, ensemble specs and study specs."""
+    Shared by scenarios, ensemble specs and study specs.
+
+    Parameters
+    ----------
+    path : str or Path
+        A file, or the name of a shipped one.
+    shipped : dict
+        Name -> path of the shipped files.
+    error : type
+        The exception class to raise (names the file).
+    what : str
+        What the file is, for messages.
+
+    Returns
+    -------
+    tuple
+        ``(path, parsed TOML)``.
+    """
     p = Path(path)
     if not p.is_file() and p.suffix == "" and str(p) in shipped:
         p = shipped[str(p)]
@@ -299,25 +418,75 @@ def read_spec_file(path, shipped: dict, error: type, what: str) -> tuple:
 
 
 def load_referenced(ref: str, base_dir: str) -> "Scenario":
-    """The scenario a spec names: a path relative to the spec's folder, or a shipped name."""
+    """The scenario a spec names: a path relative to the spec's folder, or a shipped name.
+
+    Parameters
+    ----------
+    ref : str
+        Path or shipped name.
+    base_dir : str
+        The spec's folder.
+
+    Returns
+    -------
+    Scenario
+    """
     path = Path(base_dir) / ref
     return load(path if path.is_file() else ref)
 
 
 def shipped_scenarios() -> dict:
-    """Name -> path of the scenarios shipped with the package (``cosim/data/scenarios``)."""
+    """Name -> path of the scenarios shipped with the package (``cosim/data/scenarios``).
+
+    Returns
+    -------
+    dict
+        Name -> path.
+    """
     folder = Path(__file__).resolve().parent / "data" / "scenarios"
     return {p.stem: p for p in sorted(folder.glob("*.toml"))}
 
 
 def load(path) -> Scenario:
     """Read and check a scenario file, or a shipped scenario by name (``default``,
-    ``random``, ...); ScenarioError names the file and the key."""
+    ``random``, ...); ScenarioError names the file and the key.
+
+    Parameters
+    ----------
+    path : str or Path
+        A file, or the name of a shipped scenario.
+
+    Returns
+    -------
+    Scenario
+    """
     path, data = read_spec_file(path, shipped_scenarios(), ScenarioError, "scenario file")
     return from_dict(data, origin=str(path), name=path.stem, base_dir=str(path.parent))
 
 
 def from_dict(data: dict, origin: str = "scenario", name: str = "scenario", base_dir: str = ".") -> Scenario:
+    """A checked scenario from the parsed TOML of a file.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML.
+    origin : str
+        Where it came from (in messages).
+    name : str
+        Name unless the data gives one.
+    base_dir : str
+        Folder that relative paths are relative to.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        Naming the file, the key and the rule.
+    """
     sections = {}
     for key, value in data.items():
         if key == "name":
@@ -334,7 +503,17 @@ def from_dict(data: dict, origin: str = "scenario", name: str = "scenario", base
 def ground_motion(s: Scenario) -> gm.GroundMotion:
     """The scenario's ground motion, scaled. A random motion is generated once per distinct
     ``[ground_motion]`` table and kept (GroundMotion is frozen): a study runs each motion for
-    many strategies and parameter sets."""
+    many strategies and parameter sets.
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+
+    Returns
+    -------
+    GroundMotion
+    """
     g = s.ground_motion
     if g.source in ("band-limited", "kanai-tajimi"):
         return _random_motion(g)
@@ -368,7 +547,18 @@ def _random_motion(g: GroundMotionSpec) -> gm.GroundMotion:
 
 
 def fmu_parameters(s: Scenario) -> dict:
-    """Parameters per instance, with MRDamper.fmu / ShearFrame.fmu / MRController.fmu names."""
+    """Parameters per instance, with MRDamper.fmu / ShearFrame.fmu / MRController.fmu names.
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+
+    Returns
+    -------
+    dict
+        Instance -> {FMU parameter name: value}.
+    """
     from fmus.damper import mr_damper_fmu as damper_fmu
     from fmus.damper import mr_damper_models as dm
 
@@ -402,6 +592,18 @@ def check_parameter_names(s: Scenario, fmu_variables: dict) -> None:
     """Every override must name a parameter of the FMU: a typo is an error, not ignored.
 
     ``fmu_variables``: {instance: set of parameter names} (from the model descriptions).
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+    fmu_variables : dict
+        Instance -> the names of its FMU's parameters.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the section and the unknown name.
     """
     for instance, section in (("damper", s.damper.parameters), ("controller", s.controller.parameters)):
         known = fmu_variables.get(instance, set())

@@ -102,7 +102,21 @@ def _q(prefix: str, tag: str) -> str:
 # ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class FmuVariable:
-    """One ScalarVariable of a modelDescription (the fields the SSP needs)."""
+    """One ScalarVariable of a modelDescription (the fields the SSP needs).
+
+    Attributes
+    ----------
+    name : str
+        Variable name.
+    causality : str
+        Its causality.
+    type : str
+        ``"Real"`` or ``"Integer"``.
+    unit : str or None
+        Its unit.
+    description : str
+        Its description.
+    """
 
     name: str
     causality: str
@@ -113,7 +127,19 @@ class FmuVariable:
 
 @dataclass(frozen=True)
 class FmuInterface:
-    """Model name, variables and unit definitions of one FMU."""
+    """Model name, variables and unit definitions of one FMU.
+
+    Attributes
+    ----------
+    model_name : str
+        The model's name.
+    guid : str
+        Its GUID.
+    variables : dict
+        Name -> FmuVariable.
+    units : dict
+        The unit definitions.
+    """
 
     model_name: str
     guid: str
@@ -122,7 +148,17 @@ class FmuInterface:
 
 
 def read_fmu_interface(fmu_path) -> FmuInterface:
-    """Read ``modelDescription.xml`` from an ``.fmu`` (zip) file."""
+    """Read ``modelDescription.xml`` from an ``.fmu`` (zip) file.
+
+    Parameters
+    ----------
+    fmu_path : str or Path
+        The FMU.
+
+    Returns
+    -------
+    FmuInterface
+    """
     fmu_path = Path(fmu_path)
     try:
         with zipfile.ZipFile(fmu_path) as z:
@@ -157,6 +193,20 @@ def with_record(fmu_path, ground_motion, dest) -> Path:
     """Copy a GroundTable FMU to ``dest`` with ``resources/ground_motion.csv`` set to the record.
 
     Every other member of the zip is copied unchanged (a record already there is replaced).
+
+    Parameters
+    ----------
+    fmu_path : str or Path
+        A GroundTable FMU.
+    ground_motion : GroundMotion
+        The record.
+    dest : str or Path
+        The FMU to write.
+
+    Returns
+    -------
+    Path
+        ``dest``.
     """
     fmu_path, dest = Path(fmu_path), Path(dest)
     interface = read_fmu_interface(fmu_path)
@@ -184,6 +234,18 @@ def build_ground_table_fmu(out_dir, ground_motion=None) -> Path:
 
     Uses :func:`cosim.build.build_fmu` (model ``"GroundTable"`` of ``build.FMU_SOURCES``) and
     then writes the record into the FMU's resources (:func:`with_record`).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Destination folder.
+    ground_motion : GroundMotion, optional
+        The record.
+
+    Returns
+    -------
+    Path
+        The FMU written.
     """
     from . import build
 
@@ -486,6 +548,15 @@ def scenario_ssp_inputs(scenario=None) -> dict:
 
     The ground motion is the scenario's, already scaled (the ``ground`` component's own scales
     are written as 1); the stop time is the scenario's duration, or the motion's length.
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+        Default: the default benchmark.
+
+    Returns
+    -------
+    dict
     """
     from . import scenario as sc
     from .master import default_connections, select_connections
@@ -505,7 +576,22 @@ def scenario_ssp_inputs(scenario=None) -> dict:
 
 
 def export_scenario_ssp(path, fmu_dir, scenario=None) -> Path:
-    """Write the SSP of a scenario (default: the default benchmark) from the FMUs in ``fmu_dir``."""
+    """Write the SSP of a scenario (default: the default benchmark) from the FMUs in ``fmu_dir``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.ssp`` to write.
+    fmu_dir : str or Path
+        Folder of the built FMUs.
+    scenario : Scenario, optional
+        Default: the default benchmark.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     return write_ssp(path, fmu_dir, **scenario_ssp_inputs(scenario))
 
 
@@ -623,6 +709,18 @@ def run_libcosim_isolated(ssp_path, record: Sequence[str], stop_time_s: Optional
     The child ends with ``os._exit`` once the results are written: the FMUs' pythonfmu library
     can corrupt memory at process exit (the reason for ``cosim.fmi_host.release_pythonfmu_state``,
     which libcosim does not call), and a host that only runs libcosim should not pay for it.
+
+    Parameters
+    ----------
+    ssp_path, record, stop_time_s, step_size_s, log_level
+        As for :func:`run_libcosim`.
+    timeout_s : float
+        Limit of the child process [s].
+
+    Returns
+    -------
+    dict
+        As :func:`run_libcosim` returns.
 
     Raises
     ------

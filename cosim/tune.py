@@ -117,7 +117,17 @@ def _fail(where, key, value, expected) -> StudyError:
 @dataclass(frozen=True)
 class Dimension:
     """One searched parameter: an MRController.fmu parameter, or ``group[*]`` (every entry of a
-    vector parameter, as a factor on its default), between ``low`` and ``high``."""
+    vector parameter, as a factor on its default), between ``low`` and ``high``.
+
+    Attributes
+    ----------
+    name : str
+        An MRController.fmu parameter, or ``group[*]``.
+    low, high : float
+        The searched range (in decades when ``log``).
+    log : bool
+        Search ``log10`` of the value.
+    """
 
     name: str
     low: float
@@ -130,11 +140,43 @@ class Dimension:
         return (math.log10(self.low), math.log10(self.high)) if self.log else (self.low, self.high)
 
     def value(self, u: float) -> float:
+        """The parameter value of the optimizer's coordinate ``u``.
+
+        Parameters
+        ----------
+        u : float
+            The coordinate (``log10`` of the value when ``log``).
+
+        Returns
+        -------
+        float
+        """
         return 10.0 ** u if self.log else float(u)
 
 
 @dataclass(frozen=True)
 class StudySpec:
+    """A checked design-study spec (keys in the module docstring).
+
+    Attributes
+    ----------
+    name, seed, budget, population, candidates, objective, strategies
+        The ``[study]`` keys.
+    base, base_name
+        The base scenario and the name it was given by.
+    max_peak_force_N, settle_motion, max_variation_per_s, max_time_at_bound
+        The constraints on designs.
+    train, validation, test
+        The motions of each phase.
+    spaces
+        Design label -> its search space (Dimensions).
+    ensemble, ensemble_name
+        The held-out uncertainty ensemble.
+    designs
+        The designs of their own (ablations) and what they hold fixed.
+    origin : str
+        Where the spec came from (in messages).
+    """
     name: str
     seed: int
     budget: int
@@ -158,33 +200,86 @@ class StudySpec:
     origin: str = "spec"
 
     def space(self, label: str) -> tuple:
+        """The search space of a design.
+
+        Parameters
+        ----------
+        label : str
+            Design label.
+
+        Returns
+        -------
+        tuple of Dimension
+        """
         return dict(self.spaces)[label]
 
     def strategy_of(self, label: str) -> str:
-        """The controller strategy of a design label."""
+        """The controller strategy of a design label.
+
+        Parameters
+        ----------
+        label : str
+            Design label.
+
+        Returns
+        -------
+        str
+        """
         for name, strategy, _ in self.designs:
             if name == label:
                 return strategy
         return label
 
     def fixed(self, label: str) -> dict:
-        """The parameters a design holds fixed (its ``[designs.<label>] fixed`` table)."""
+        """The parameters a design holds fixed (its ``[designs.<label>] fixed`` table).
+
+        Parameters
+        ----------
+        label : str
+            Design label.
+
+        Returns
+        -------
+        dict
+        """
         for name, _, fixed in self.designs:
             if name == label:
                 return dict(fixed)
         return {}
 
     def motions(self, phase: str) -> tuple:
+        """The motions of a phase.
+
+        Parameters
+        ----------
+        phase : {"train", "validation", "test"}
+            The phase.
+
+        Returns
+        -------
+        tuple
+        """
         return getattr(self, phase)
 
     def to_dict(self) -> dict:
+        """The spec as nested dicts (the evaluations file's header; ``origin`` left out).
+
+        Returns
+        -------
+        dict
+        """
         d = dataclasses.asdict(self)
         d["base"] = self.base.to_dict()
         d.pop("origin")
         return d
 
     def spec_hash(self) -> str:
-        """sha256 of the canonical spec and of the package's physics (``build.package_hash``)."""
+        """sha256 of the canonical spec and of the package's physics (``build.package_hash``).
+
+        Returns
+        -------
+        str
+        """
         from . import build
 
         text = json.dumps({"spec": self.to_dict(), "fmus": build.package_hash()}, sort_keys=True, default=list)
@@ -195,13 +290,29 @@ class StudySpec:
 # The spec
 # ---------------------------------------------------------------------------------------------
 def shipped_studies() -> dict:
-    """Name -> path of the study specs shipped with the package (``cosim/data/studies``)."""
+    """Name -> path of the study specs shipped with the package (``cosim/data/studies``).
+
+    Returns
+    -------
+    dict
+        Name -> path.
+    """
     folder = Path(__file__).resolve().parent / "data" / "studies"
     return {p.stem: p for p in sorted(folder.glob("*.toml"))}
 
 
 def load_study(path) -> StudySpec:
-    """Read and check a study spec, or a shipped one by name (``default``)."""
+    """Read and check a study spec, or a shipped one by name (``default``).
+
+    Parameters
+    ----------
+    path : str or Path
+        A file, or the name of a shipped spec.
+
+    Returns
+    -------
+    StudySpec
+    """
     p, data = sc.read_spec_file(path, shipped_studies(), StudyError, "study spec")
     return study_from_dict(data, origin=str(p), name=p.stem, base_dir=str(p.parent))
 
@@ -279,7 +390,23 @@ def _motions(where, raw, base: sc.Scenario, base_dir: str) -> tuple:
 
 
 def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_dir: str = ".") -> StudySpec:
-    """Check a parsed spec (module docstring); raise StudyError on the first problem."""
+    """Check a parsed spec (module docstring); raise StudyError on the first problem.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML.
+    origin : str
+        Where it came from (in messages).
+    name : str
+        Name unless the data gives one.
+    base_dir : str
+        Folder that relative paths are relative to.
+
+    Returns
+    -------
+    StudySpec
+    """
     w = origin
     _keys(w, data, {"name", "seed", "budget", "population", "candidates", "scenario", "objective",
                     "max_peak_force_N", "strategies", "designs", "train", "validation", "test", "space",
@@ -493,7 +620,26 @@ def optimize(bounds: Sequence[tuple], evaluate_batch: Callable[[list], list], bu
     """Differential evolution of ``evaluate_batch`` (points -> scores, a whole generation per
     call) over ``bounds``, with exactly ``population * (budget // population)`` evaluations:
     a seeded Latin hypercube of ``population`` points, then ``budget // population - 1``
-    generations; no polishing, no early stop. Returns ``{"x", "score", "evaluations"}``."""
+    generations; no polishing, no early stop. Returns ``{"x", "score", "evaluations"}``.
+
+    Parameters
+    ----------
+    bounds : sequence of tuple
+        ``(low, high)`` per coordinate.
+    evaluate_batch : callable
+        Points -> scores, a whole generation per call.
+    budget : int
+        Evaluations.
+    population : int
+        Population size (>= 5).
+    seed : int
+        The optimizer's seed.
+
+    Returns
+    -------
+    dict
+        ``{"x": best point, "score": float, "evaluations": int}``.
+    """
     from scipy.optimize import differential_evolution
     from scipy.stats import qmc
 
@@ -528,7 +674,28 @@ def run_study(spec: StudySpec, out_dir, *, scheduler: Optional[str] = None, work
     """Tune every strategy of ``spec``, choose by validation, score on the test motions, write
     the outputs (module docstring). ``workers=1`` without ``scheduler``: in-process, no Dask.
     ``progress(done, total)`` after each evaluation; ``on_row(row)`` after each is on disk (a
-    test hook). Returns the summary dict."""
+    test hook). Returns the summary dict.
+
+    Parameters
+    ----------
+    spec : StudySpec
+        The spec.
+    out_dir : str or Path
+        Results folder.
+    scheduler : str, optional
+        A Dask scheduler's address.
+    workers : int, optional
+        Local workers (1: no Dask).
+    progress : callable, optional
+        ``progress(done, total)``.
+    on_row : callable, optional
+        Test hook, after each evaluation is on disk.
+
+    Returns
+    -------
+    dict
+        The summary.
+    """
     out_dir = Path(out_dir)
     path = out_dir / EVALUATIONS_FILE
     spec_hash = spec.spec_hash()

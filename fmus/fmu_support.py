@@ -91,25 +91,36 @@ _CAUSALITY = {
 class VarSpec:
     """One FMU variable, described once: registration, units and dependencies derive from it.
 
-    Attributes:
-        name: FMI variable name (structured convention, e.g. ``displacement[1]``).
-        causality: ``"input"``, ``"output"``, ``"parameter"`` or ``"local"``.
-        unit: key of :data:`UNIT_BASE_EXPONENTS` (``"1"`` for dimensionless). FMI 2.0 has no
-            unit on Integer variables: for those the unit is stated in the description only.
-        description: what the variable is, for the tool's user.
-        start: start value (parameters: the default; inputs: the value before the host sets one).
-        type: ``"Real"`` or ``"Integer"``.
-        depends_on: outputs only: names of the inputs with direct feedthrough to this output;
-            ``()`` means none (the output is a function of the FMU's states).
-        min, max: parameters only: the declared range, written as the FMI 2.0 ``min`` / ``max``
-            attributes (inclusive bounds); ``None`` for no bound. A Real parameter must in any
-            case be finite.
-        min_exclusive, max_exclusive: the bound itself is excluded (rule ``> min`` / ``< max``,
-            which FMI 2.0's inclusive ``min`` / ``max`` cannot say; the attribute still holds
-            the bound).
-        rule: what else the value must satisfy that one variable's range cannot say (a rule
-            involving other parameters, e.g. ``"<= 1/identification.sigma_1"``); it is part of
-            the message (:attr:`rule_text`), checked by the physics, not by :meth:`range_violation`.
+    Attributes
+    ----------
+    name
+        FMI variable name (structured convention, e.g. ``displacement[1]``).
+    causality
+        ``"input"``, ``"output"``, ``"parameter"`` or ``"local"``.
+    unit
+        key of :data:`UNIT_BASE_EXPONENTS` (``"1"`` for dimensionless). FMI 2.0 has no
+        unit on Integer variables: for those the unit is stated in the description only.
+    description
+        what the variable is, for the tool's user.
+    start
+        start value (parameters: the default; inputs: the value before the host sets one).
+    type
+        ``"Real"`` or ``"Integer"``.
+    depends_on
+        outputs only: names of the inputs with direct feedthrough to this output;
+        ``()`` means none (the output is a function of the FMU's states).
+    min, max
+        parameters only: the declared range, written as the FMI 2.0 ``min`` / ``max``
+        attributes (inclusive bounds); ``None`` for no bound. A Real parameter must in any
+        case be finite.
+    min_exclusive, max_exclusive
+        the bound itself is excluded (rule ``> min`` / ``< max``,
+        which FMI 2.0's inclusive ``min`` / ``max`` cannot say; the attribute still holds
+        the bound).
+    rule
+        what else the value must satisfy that one variable's range cannot say (a rule
+        involving other parameters, e.g. ``"<= 1/identification.sigma_1"``); it is part of
+        the message (:attr:`rule_text`), checked by the physics, not by :meth:`range_violation`.
     """
 
     name: str
@@ -168,7 +179,18 @@ class VarSpec:
 
     def range_violation(self, value) -> Optional[str]:
         """``"<name> = <value> <unit>: must be <rule>"`` if ``value`` breaks the declared range (or is
-        not finite / not an integer), else None. The cross-parameter ``rule`` is not checked here."""
+        not finite / not an integer), else None. The cross-parameter ``rule`` is not checked here.
+
+        Parameters
+        ----------
+        value : float or int
+            A candidate value.
+
+        Returns
+        -------
+        str or None
+            The message, or None if the value is allowed.
+        """
         if self.type == "Integer":
             ok = isinstance(value, int) and not isinstance(value, bool)
         else:
@@ -182,18 +204,46 @@ class VarSpec:
 
     @property
     def variability(self) -> Fmi2Variability:
+        """FMI variability: fixed for parameters, discrete for Integers, continuous otherwise.
+
+        Returns
+        -------
+        Fmi2Variability
+        """
         if self.causality == "parameter":
             return Fmi2Variability.fixed
         return Fmi2Variability.discrete if self.type == "Integer" else Fmi2Variability.continuous
 
 
 def escape_log(msg: str) -> str:
-    """Escape a message for pythonfmu's logger, which uses it as a printf format."""
+    """Escape a message for pythonfmu's logger, which uses it as a printf format.
+
+    Parameters
+    ----------
+    msg : str
+        The message.
+
+    Returns
+    -------
+    str
+        ``msg`` with every ``%`` doubled.
+    """
     return str(msg).replace("%", "%%")
 
 
 def read_build_options(resources: Optional[str]) -> dict:
-    """Options fixed when the FMU was built (e.g. the number of stories), from resources/."""
+    """Options fixed when the FMU was built (e.g. the number of stories), from resources/.
+
+    Parameters
+    ----------
+    resources : str or None
+        The FMU's resources folder (pythonfmu passes it to the slave).
+
+    Returns
+    -------
+    dict
+        ``build_options.json``'s content; empty if there is none.
+    """
     if resources:
         path = Path(resources) / "build_options.json"
         if path.is_file():
@@ -202,7 +252,17 @@ def read_build_options(resources: Optional[str]) -> dict:
 
 
 def finite(value) -> bool:
-    """True for a finite real number (bool and int included)."""
+    """True for a finite real number (bool and int included).
+
+    Parameters
+    ----------
+    value : object
+        Anything.
+
+    Returns
+    -------
+    bool
+    """
     try:
         return math.isfinite(value)
     except TypeError:
@@ -216,6 +276,15 @@ class Wiring:
     Setters store what the host gives (never raise); inputs are checked in :meth:`check_inputs`
     at the next ``do_step``. Setting a fixed parameter after initialisation is an illegal call:
     it is logged as an error and ignored.
+
+    Parameters
+    ----------
+    slave : Fmi2Slave
+        The FMU instance (for registration and logging).
+    specs : sequence of VarSpec
+        The FMU's variable table.
+    getters : dict, optional
+        Variable name -> function returning a value computed on demand (feedthrough outputs).
     """
 
     def __init__(self, slave, specs: Sequence[VarSpec], getters: Optional[dict[str, Callable[[], float]]] = None):
@@ -281,36 +350,110 @@ class Wiring:
         return set_parameter
 
     def get(self, name: str):
+        """The stored value of a variable.
+
+        Parameters
+        ----------
+        name : str
+            Variable name.
+
+        Returns
+        -------
+        float or int
+        """
         return self.values[self.index[name]]
 
     def set(self, name: str, value) -> None:
+        """Store the value of a variable.
+
+        Parameters
+        ----------
+        name : str
+            Variable name.
+        value : float or int
+            The value.
+        """
         self.values[self.index[name]] = value
 
     def indices(self, names: Sequence[str]) -> list[int]:
+        """Table indices of variables.
+
+        Parameters
+        ----------
+        names : sequence of str
+            Variable names.
+
+        Returns
+        -------
+        list of int
+        """
         return [self.index[n] for n in names]
 
     # -- logging and errors ---------------------------------------------------------------------
     def log(self, msg: str, status: Fmi2Status = Fmi2Status.ok) -> None:
+        """Log a message through pythonfmu (escaped; never raises).
+
+        Parameters
+        ----------
+        msg : str
+            The text.
+        status : Fmi2Status
+            Its status.
+        """
         try:
             self.slave.log(escape_log(msg), status)
         except Exception:  # logging must never take the host down
             pass
 
     def log_error(self, msg: str) -> None:
+        """Log a message with status error.
+
+        Parameters
+        ----------
+        msg : str
+            The text.
+        """
         self.log(msg, Fmi2Status.error)
 
     def discard(self, msg: str) -> bool:
-        """Log why a step is rejected and return False (pythonfmu maps it to fmi2Discard)."""
+        """Log why a step is rejected and return False (pythonfmu maps it to fmi2Discard).
+
+        Parameters
+        ----------
+        msg : str
+            Why.
+
+        Returns
+        -------
+        bool
+            False.
+        """
         self.log(msg, Fmi2Status.discard)
         return False
 
     def latch(self, msg: str) -> None:
-        """Record an error that makes every following step discard (e.g. invalid parameters)."""
+        """Record an error that makes every following step discard (e.g. invalid parameters).
+
+        Parameters
+        ----------
+        msg : str
+            The error, logged and kept.
+        """
         self.error = msg
         self.log_error(msg)
 
     def check_inputs(self, input_indices: Sequence[int]) -> Optional[str]:
-        """Return a message naming the first non-finite input, or None."""
+        """Return a message naming the first non-finite input, or None.
+
+        Parameters
+        ----------
+        input_indices : sequence of int
+            Indices of the inputs in the table.
+
+        Returns
+        -------
+        str or None
+        """
         values, specs = self.values, self.specs
         for i in input_indices:
             v = values[i]
@@ -320,13 +463,38 @@ class Wiring:
         return None
 
     def check_step_size(self, step_size: float) -> Optional[str]:
+        """Why a step size cannot be taken, or None.
+
+        Parameters
+        ----------
+        step_size : float
+            The communication step size [s].
+
+        Returns
+        -------
+        str or None
+            The message for a non-finite or non-positive step.
+        """
         if not (finite(step_size) and step_size > 0.0):
             return f"communication step size = {step_size!r} s: must be finite and > 0 (step rejected)"
         return None
 
     def guarded(self, what: str, fn: Callable[[], Optional[bool]]) -> bool:
         """Run ``fn`` catching everything: an exception is logged (traceback included) and
-        turned into False, so it never reaches pythonfmu (where it would become fmi2Fatal)."""
+        turned into False, so it never reaches pythonfmu (where it would become fmi2Fatal).
+
+        Parameters
+        ----------
+        what : str
+            What runs (in the message).
+        fn : callable
+            ``fn() -> bool or None`` (None counts as True).
+
+        Returns
+        -------
+        bool
+            ``fn``'s verdict, False on an exception.
+        """
         try:
             result = fn()
             return True if result is None else bool(result)
@@ -340,7 +508,14 @@ class Wiring:
     def initialize(self, build: Callable[[], None]) -> None:
         """Run ``build`` (check the parameters, make the physics objects) at
         fmi2ExitInitializationMode; on failure log why and latch the error, so that every
-        following step is rejected (pythonfmu cannot return fmi2Error from here)."""
+        following step is rejected (pythonfmu cannot return fmi2Error from here).
+
+        Parameters
+        ----------
+        build : callable
+            ``build()`` checks the parameters and makes the physics objects; a ValueError names the
+            broken rule.
+        """
         def run():
             for i in self._parameter_indices:
                 violation = self.specs[i].range_violation(self.values[i])
@@ -362,7 +537,20 @@ class Wiring:
 
     def step_rejection(self, step_size: float, input_indices: Sequence[int] = ()) -> Optional[str]:
         """Why a step cannot be taken (latched error, not initialised, bad step size, non-finite
-        input), or None."""
+        input), or None.
+
+        Parameters
+        ----------
+        step_size : float
+            The communication step size [s].
+        input_indices : sequence of int
+            Indices of the inputs to check for finiteness.
+
+        Returns
+        -------
+        str or None
+            The message, or None if the step can be taken.
+        """
         if self.error:
             return self.error
         if not self.initialized:
@@ -372,10 +560,34 @@ class Wiring:
 
     # -- FMU state -------------------------------------------------------------------------------
     def get_state(self, hidden: Sequence) -> dict:
+        """The instance's state for fmi2GetFMUstate.
+
+        Parameters
+        ----------
+        hidden : sequence
+            The physics' hidden state (what the variables do not hold).
+
+        Returns
+        -------
+        dict
+            Values, hidden state, initialisation flag and latched error.
+        """
         return {"values": list(self.values), "hidden": list(hidden), "initialized": self.initialized,
                 "error": self.error}
 
     def set_state(self, state: dict) -> list:
+        """Restore the variables and flags of a saved state.
+
+        Parameters
+        ----------
+        state : dict
+            What :meth:`get_state` returned.
+
+        Returns
+        -------
+        list
+            The hidden physics state, for the caller to restore.
+        """
         self.values[:] = list(state["values"])
         self.initialized = bool(state["initialized"])
         self.error = state["error"]
@@ -384,7 +596,15 @@ class Wiring:
 
     def restore(self, state: dict, set_hidden: Callable[[list], None]) -> None:
         """fmi2SetFMUstate: the variables, then the hidden physics state through ``set_hidden``
-        (skipped for a state saved before initialisation), never raising into pythonfmu."""
+        (skipped for a state saved before initialisation), never raising into pythonfmu.
+
+        Parameters
+        ----------
+        state : dict
+            What :meth:`get_state` returned.
+        set_hidden : callable
+            ``set_hidden(hidden)`` restores the physics' hidden state.
+        """
         def run():
             hidden = self.set_state(state)
             if hidden:
@@ -399,6 +619,20 @@ def finish_model_description(root: Element, specs: Sequence[VarSpec], step_size_
     experiment step size.
 
     The element order follows the FMI 2.0 schema (UnitDefinitions right after CoSimulation).
+
+    Parameters
+    ----------
+    root : xml.etree.ElementTree.Element
+        The ``fmiModelDescription`` element pythonfmu wrote.
+    specs : sequence of VarSpec
+        The FMU's variable table.
+    step_size_s : float
+        The ``DefaultExperiment`` step [s].
+
+    Returns
+    -------
+    xml.etree.ElementTree.Element
+        ``root``, completed.
     """
     by_name = {s.name: s for s in specs}
     used_units = sorted({s.unit for s in specs if s.type == "Real"})

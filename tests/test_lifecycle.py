@@ -72,7 +72,7 @@ def master_run(paths, params, quake, n_steps, record):
 # ---------------------------------------------------------------------------------------------
 class ClosedLoop:
     """Structure, damper and controller FMUs stepped with the master's Gauss-Seidel semantics
-    (cosim/master/simulation.py, class CoSimulation, "Orders"), one communication point per :meth:`step`.
+    (cosim/master/simulation.py, class CoSimulation, Notes, "Orders"), one communication point per :meth:`step`.
 
     At ``t_k``: structure x1, v1 -> damper; damper force -> structure; absolute accelerations,
     ground, force, x1, x2, v1, v2 -> controller (at k = 0 also controller voltage -> damper, as

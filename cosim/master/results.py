@@ -58,6 +58,19 @@ class CoSimResult:
         The recorded step numbers k.
     info : dict
         Run information (backend, order, step, instances, parameters, connections, timing).
+
+    Parameters
+    ----------
+    time : array_like
+        Recorded times [s].
+    columns : sequence of str
+        Column names ``instance.variable``.
+    data : array_like, shape (len(time), len(columns))
+        Recorded values.
+    steps : array_like of int
+        Recorded step numbers.
+    info : dict
+        Run information.
     """
 
     def __init__(self, time, columns, data, steps, info):
@@ -88,14 +101,26 @@ class CoSimResult:
             raise KeyError(f"{name!r}: not recorded; columns are {list(self.columns)}") from None
 
     def as_dict(self) -> "OrderedDict[str, np.ndarray]":
-        """``{"time": ..., "instance.variable": ...}`` (views of :attr:`data`)."""
+        """``{"time": ..., "instance.variable": ...}`` (views of :attr:`data`).
+
+        Returns
+        -------
+        OrderedDict
+            ``time`` first, then one array per column.
+        """
         out = OrderedDict(time=self.time)
         for c in self.columns:
             out[c] = self[c]
         return out
 
     def to_structured(self) -> np.ndarray:
-        """A numpy structured array with fields ``time`` then the columns (float64)."""
+        """A numpy structured array with fields ``time`` then the columns (float64).
+
+        Returns
+        -------
+        ndarray
+            One record per recorded time.
+        """
         arr = np.empty(len(self), dtype=[(n, "f8") for n in self.names])
         arr["time"] = self.time
         for c in self.columns:
@@ -104,7 +129,18 @@ class CoSimResult:
 
     def write_csv(self, path) -> Path:
         """CSV in the FMI cross-check layout: header ``time,instance.variable,...``, then one
-        row per recorded time, values with 17 significant digits (round-trip exact)."""
+        row per recorded time, values with 17 significant digits (round-trip exact).
+
+        Parameters
+        ----------
+        path : str or Path
+            Destination file.
+
+        Returns
+        -------
+        Path
+            ``path``.
+        """
         path = Path(path)
         table = np.column_stack([self.time, self.data]) if self.columns else self.time[:, None]
         np.savetxt(path, table, delimiter=",", header=",".join(self.names), comments="", fmt="%.17g")
@@ -114,6 +150,20 @@ class CoSimResult:
         """JSON record of the run: scenario, metrics, run info, package versions and columns.
 
         The signals themselves go to :meth:`write_csv`; this file says how they were made.
+
+        Parameters
+        ----------
+        path : str or Path
+            Destination file.
+        scenario : dict, optional
+            The scenario the run came from (``Scenario.to_dict()``).
+        metrics : dict, optional
+            The run's metrics.
+
+        Returns
+        -------
+        Path
+            ``path``.
         """
         path = Path(path)
         doc = {

@@ -24,7 +24,6 @@ import numpy as np
 
 from fmus.constants import DEFAULT_STEP_S
 
-from ..direct import DIRECT_MODELS, make_direct_unit
 from .algorithms import ALGORITHMS
 from .manipulators import INPUT_NOISE_BAND_HZ, InputManipulator, check_noise_spec
 from .observers import PROGRESS_EVERY_STEPS, ProgressObserver, TimeSeriesObserver
@@ -123,8 +122,10 @@ class CoSimulation:
         is unchanged; a recorded noisy input shows the noisy value. Use distinct seeds for
         independent noises.
 
-    Orders
-    ------
+    Notes
+    -----
+    **Orders.**
+
     **Gauss-Seidel** (default; sensors -> controller -> damper -> structure within a step, no
     added delay; DESIGN.md section 4). At each ``t_k``:
 
@@ -203,6 +204,8 @@ class CoSimulation:
             if missing:
                 raise ValueError(f"fmu_paths: no .fmu given for model(s) {missing} (backend 'fmu')")
         else:
+            from ..direct import DIRECT_MODELS
+
             unknown = sorted({m for m in self.models.values() if m not in DIRECT_MODELS})
             if unknown:
                 raise ValueError(f"models {unknown}: the {backend} backend knows {sorted(DIRECT_MODELS)}")
@@ -284,6 +287,8 @@ class CoSimulation:
                 unit = FmuUnit(self.fmu_paths[model], name, clock, logging_on=self.logging_on,
                                shared_log=shared_log)
             else:
+                from ..direct import make_direct_unit
+
                 unit = make_direct_unit(model, name, self.n_stories, clock)
             units[name] = unit
             self.last_units.append(unit)
@@ -386,6 +391,11 @@ class CoSimulation:
             Record every ``decimation``-th step (>= 1).
         progress : callable, optional
             ``progress(k, n_steps)`` every :data:`PROGRESS_EVERY_STEPS` steps and at the end.
+
+        Returns
+        -------
+        CoSimResult
+            The recorded signals and the run information.
 
         Notes
         -----

@@ -44,6 +44,25 @@ INTERCHANGEABLE_MODELS = {"MRControllerNative": "MRController"}
 
 
 def split_port(port: str, what: str) -> tuple[str, str]:
+    """Split ``"instance.variable"`` at its first dot.
+
+    Parameters
+    ----------
+    port : str
+        The port.
+    what : str
+        What the port is, for the message (e.g. ``"source"``).
+
+    Returns
+    -------
+    tuple of str
+        ``(instance, variable)``; the variable part may contain dots.
+
+    Raises
+    ------
+    ValueError
+        If ``port`` has no dot or an empty part.
+    """
     if not isinstance(port, str) or "." not in port:
         raise ValueError(f"{what} = {port!r}: must be 'instance.variable'")
     inst, var = port.split(".", 1)  # variable names may contain dots (lugre.sigma_a)
@@ -58,6 +77,13 @@ class Connection:
 
     Both are ``"instance.variable"`` (the variable part may contain dots). ``source`` may be
     ``"ground.acceleration"``, the master's ground motion.
+
+    Parameters
+    ----------
+    source : str
+        Output port ``instance.variable`` (or ``ground.acceleration``).
+    target : str
+        Input port ``instance.variable``.
     """
 
     source: str
@@ -94,6 +120,18 @@ def default_connections(n_stories: int = 3, with_controller: bool = True) -> tup
 
     ``with_controller=False`` leaves out every connection of the controller (then
     ``damper.voltage`` is a fixed input of the run).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories of the structure (>= 2: the controller measures floors 1 and 2).
+    with_controller : bool
+        Include the controller's connections.
+
+    Returns
+    -------
+    tuple of Connection
+        The table, top to bottom.
     """
     if isinstance(n_stories, bool) or not isinstance(n_stories, int) or n_stories < 2:
         raise ValueError(f"n_stories = {n_stories!r}: must be an integer >= 2 (the controller measures floors 1 and 2)")
@@ -119,7 +157,20 @@ def default_connections(n_stories: int = 3, with_controller: bool = True) -> tup
 
 
 def select_connections(connections: Iterable[Connection], instances: Iterable[str]) -> tuple[Connection, ...]:
-    """The connections whose two ends are among ``instances`` (``ground`` always counts)."""
+    """The connections whose two ends are among ``instances`` (``ground`` always counts).
+
+    Parameters
+    ----------
+    connections : iterable of Connection
+        A table.
+    instances : iterable of str
+        The instances present.
+
+    Returns
+    -------
+    tuple of Connection
+        The connections between present instances, in table order.
+    """
     present = set(instances) | {GROUND}
     return tuple(c for c in connections if c.source_instance in present and c.target_instance in present)
 
@@ -132,7 +183,19 @@ class AlgebraicLoopError(ValueError):
 def feedthrough_graph(dependencies, connections):
     """Edges between connected output ports: src -> inst.out when src feeds an input of
     ``inst`` that ``out`` depends on. Returns (nodes, succ, via) with ``via[(a, b)]`` the input
-    port carrying the edge."""
+    port carrying the edge.
+
+    Parameters
+    ----------
+    dependencies, connections
+        As for :func:`propagation_levels`.
+
+    Returns
+    -------
+    tuple
+        ``(nodes, succ, via)``: the connected output ports in table order, their successors, and
+        the input port carrying each edge.
+    """
     nodes = []
     seen = set()
     for c in connections:
@@ -161,6 +224,18 @@ def propagation_levels(dependencies: Mapping[str, Mapping[str, Sequence[str]]],
     of its instance's state, or of fixed inputs); otherwise its depth is one more than the
     deepest output feeding one of those inputs. Reading the outputs of depth 0, writing what
     they feed, reading depth 1, and so on, makes every input consistent at one time point.
+
+    Parameters
+    ----------
+    dependencies : mapping
+        ``dependencies[instance][output]``: the inputs with direct feedthrough to ``output``.
+    connections : sequence of Connection
+        The system.
+
+    Returns
+    -------
+    dict of str to int
+        Connected output port -> depth.
 
     Raises
     ------

@@ -14,12 +14,32 @@ pinned in ``pyproject.toml``), and falls back to the public wrapper where it is 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Callable, Mapping, Optional, Protocol, Sequence, runtime_checkable
+from typing import Callable, Mapping, NamedTuple, Optional, Protocol, Sequence, runtime_checkable
 
-from ..direct import Var
 from ..fmi_host import FmuCallError, FmuInstance
 
-__all__ = ["Unit", "FmuUnit", "raw_function"]
+__all__ = ["Var", "Unit", "FmuUnit", "raw_function"]
+
+
+class Var(NamedTuple):
+    """One variable of an instance, as the master sees it (both backends).
+
+    Attributes
+    ----------
+    name : str
+        Variable name.
+    causality : str
+        ``"input"``, ``"output"``, ``"parameter"``, ``"local"``, ...
+    type : str
+        ``"Real"`` or ``"Integer"``.
+    start : float or None
+        Start value, if any.
+    """
+
+    name: str
+    causality: str  # "input", "output", "parameter", "local", ...
+    type: str  # "Real" or "Integer"
+    start: Optional[float]
 
 
 @runtime_checkable
@@ -44,10 +64,7 @@ class Unit(Protocol):
     model: str
     variables: dict
     dependencies: dict
-
-    @property
-    def freed(self) -> bool:
-        """True once :meth:`free` has run."""
+    freed: bool
 
     def enter_initialization(self, start_time: float = 0.0, parameters: Optional[Mapping] = None) -> None:
         """Set up the experiment at ``start_time``, enter initialisation mode, set ``parameters``.
@@ -144,13 +161,26 @@ def _status_error(function: str, status: int) -> Exception:
     return FMICallException(function=function, status=status)
 
 
-class FmuUnit:
+class FmuUnit(Unit):
     """An FMU instance behind the master's unit interface (see :mod:`cosim.direct`).
 
     Readers, writers and the stepper call fmpy's ``fmi2GetReal`` / ``fmi2SetReal`` /
     ``fmi2DoStep`` directly on value-reference and value arrays allocated once. A failed call
     raises :class:`FmuCallError` naming the instance, the FMI function, the time (the master's
     current communication point, ``clock[0]``) and the FMU's last log messages.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.fmu`` file.
+    name : str
+        Instance name.
+    clock : list, optional
+        One element: the master's current communication time (quoted in errors).
+    logging_on : bool
+        FMU logging.
+    shared_log : list, optional
+        The run's log, shared by its units (arrival order).
     """
 
     def __init__(self, path, name: str, clock: Optional[list] = None, logging_on: bool = True,
@@ -183,6 +213,7 @@ class FmuUnit:
 
     @property
     def freed(self) -> bool:
+        """True once the instance has been freed."""
         return self.inst.freed
 
     @property
@@ -203,7 +234,13 @@ class FmuUnit:
             raise self._error(function, exc, self.inst.time) from exc
 
     def enter_initialization(self, start_time: float = 0.0, parameters: Optional[Mapping] = None) -> None:
-        """fmi2SetupExperiment (no stop time), fmi2EnterInitializationMode, parameters."""
+        """fmi2SetupExperiment (no stop time), fmi2EnterInitializationMode, parameters.
+
+        Parameters
+        ----------
+        start_time, parameters
+            As for :meth:`Unit.enter_initialization`.
+        """
         inst = self.inst
         inst.time = start_time
         self._init_call("fmi2SetupExperiment", lambda: inst.fmu.setupExperiment(startTime=start_time))

@@ -98,7 +98,18 @@ SCALAR_RANGES = {
 
 
 def vector_range(name: str) -> dict:
-    """Declared range of one entry of a VECTORS parameter (ControllerConfig.__post_init__)."""
+    """Declared range of one entry of a VECTORS parameter (ControllerConfig.__post_init__).
+
+    Parameters
+    ----------
+    name : str
+        The entry's FMU name, e.g. ``damper_initial.a0``.
+
+    Returns
+    -------
+    dict
+        VarSpec range keywords (``min``, ``max``, exclusivity, ``rule``).
+    """
     group, _, entry = name.partition(".")
     if name.startswith("identification.Gamma["):
         return {**NON_NEGATIVE, "rule": "communication step * Gamma < 2"}
@@ -144,7 +155,23 @@ VECTORS = (
 
 def fmu_parameters(fields: dict) -> dict:
     """MRController.fmu parameter values from ControllerConfig field values (a vector field
-    gives its five entries), e.g. ``fmu_parameters(law.IDENTIFICATION_EXPERIMENT)``."""
+    gives its five entries), e.g. ``fmu_parameters(law.IDENTIFICATION_EXPERIMENT)``.
+
+    Parameters
+    ----------
+    fields : dict
+        ControllerConfig field -> value (a vector field: its five entries).
+
+    Returns
+    -------
+    dict
+        MRController.fmu name -> value.
+
+    Raises
+    ------
+    KeyError
+        For a field that is not an FMU parameter.
+    """
     out = {}
     for name, field, _, _ in SCALARS:
         if field in fields:
@@ -159,7 +186,17 @@ def fmu_parameters(fields: dict) -> dict:
 
 
 def default_config(n_stories: int) -> "law.ControllerConfig":
-    """ControllerConfig defaults, with the nominal structure sized for ``n_stories``."""
+    """ControllerConfig defaults, with the nominal structure sized for ``n_stories``.
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories of the FMU.
+
+    Returns
+    -------
+    ControllerConfig
+    """
     base = law.ControllerConfig()
     if n_stories == 3:
         return base
@@ -311,12 +348,33 @@ def check_step_size(config: "law.ControllerConfig", step_s: float, n_stories: in
 
 
 def input_names(n_stories: int) -> list:
+    """The FMU's inputs, in value-reference order.
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories (one absolute acceleration per floor).
+
+    Returns
+    -------
+    list of str
+    """
     return (["displacement[1]", "displacement[2]", "velocity[1]", "velocity[2]", "ground_acceleration",
              "damper_force"] + [f"absolute_acceleration[{i}]" for i in range(1, n_stories + 1)])
 
 
 def variable_table(n_stories: int) -> list:
-    """The FMU's variables, in value-reference order (the one place each is described)."""
+    """The FMU's variables, in value-reference order (the one place each is described).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories of the FMU.
+
+    Returns
+    -------
+    list of VarSpec
+    """
     return list(_variable_table(n_stories))
 
 

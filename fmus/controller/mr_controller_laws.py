@@ -215,7 +215,19 @@ _STRUCT_NAMES = ("k1+k2", "-k2", "c1+c2", "-c2", "m1")
 
 
 def theta_from_physical(physical: Sequence[float], sigma_1_N_s_per_m: float) -> tuple:
-    """``theta_M = (sa, s0, s1 a0, s1 + s2, sb)`` from ``(sa, s0, a0, s2, sb)`` (paper eq 3)."""
+    """``theta_M = (sa, s0, s1 a0, s1 + s2, sb)`` from ``(sa, s0, a0, s2, sb)`` (paper eq 3).
+
+    Parameters
+    ----------
+    physical : sequence of float
+        ``(sa, s0, a0, s2, sb)``.
+    sigma_1_N_s_per_m : float
+        The fixed s1 [N s/m].
+
+    Returns
+    -------
+    tuple of float
+    """
     sa, s0, a0, s2, sb = (float(v) for v in physical)
     s1 = float(sigma_1_N_s_per_m)
     return (sa, s0, s1 * a0, s1 + s2, sb)
@@ -223,7 +235,19 @@ def theta_from_physical(physical: Sequence[float], sigma_1_N_s_per_m: float) -> 
 
 def physical_from_theta(theta: Sequence[float], sigma_1_N_s_per_m: float) -> tuple:
     """``(sa, s0, a0, s2, sb)`` from ``theta_M`` with s1 fixed: ``a0 = theta3/s1``,
-    ``s2 = theta4 - s1`` (DESIGN.md sec 2)."""
+    ``s2 = theta4 - s1`` (DESIGN.md sec 2).
+
+    Parameters
+    ----------
+    theta : sequence of float
+        ``theta_M``.
+    sigma_1_N_s_per_m : float
+        The fixed s1 [N s/m].
+
+    Returns
+    -------
+    tuple of float
+    """
     t1, t2, t3, t4, t5 = (float(v) for v in theta)
     s1 = float(sigma_1_N_s_per_m)
     return (t1, t2, t3 / s1, t4 - s1, t5)
@@ -283,8 +307,8 @@ class ControllerConfig:
     ``dyke1996_params()`` (the nominal structure, ``sfm``); ``fmus/controller/README.md``
     gives the numbers and the reasoning in full.
 
-    Strategy and voltage
-    --------------------
+    Parameters
+    ----------
     strategy : int, default 2 (``STRATEGY_ADAPTIVE``)
         1 passive, 2 adaptive (the paper), 3 clipped-optimal (Dyke et al. 1996).
     passive_voltage_V : float, default 1.0 V
@@ -292,13 +316,6 @@ class ControllerConfig:
         finite and >= 0. 1.0 V is the paper's "fixed voltage 1.0 [V]" comparison (Fig. 5).
     v_max_V : float, default 2.25 V
         Saturation voltage of the damper driver (Spencer et al. 1997; DESIGN.md sec 3).
-
-    Reference controller (paper eqs 9-13, DESIGN.md sec 2)
-    -------------------------------------------------------
-    The defaults of the adaptive strategy (zeta, omega, kappa, P, Gamma, L, delta and the
-    robust modifications) and of the clipped-optimal one (the LQG weights and intensities) are
-    the designs of the design study ``mr-cosim tune default`` (:data:`TUNED_ADAPTIVE`,
-    :data:`TUNED_CLIPPED_OPTIMAL`; docs/results.md).
 
     zeta : float, default 0.0249 [-] (tuned)
         Damping ratio of the reference model ``x1'' + 2 zeta w x1' + w^2 x1 = -xg''``.
@@ -319,8 +336,6 @@ class ControllerConfig:
     structure_lower_bounds, structure_upper_bounds : 5 floats, default (derived)
         Projection box of ``theta_S_hat``: nominal / 2 .. nominal x 2 (sign kept).
 
-    Damper identification and observer (paper eqs 4-6)
-    -------------------------------------------------
     sigma_1_N_s_per_m : float, default (derived) s1 of the nominal damper
         The fixed, known s1 (DESIGN.md sec 2); only five combinations are identifiable.
     damper_initial_estimates : 5 floats, default (derived) the nominal damper
@@ -348,7 +363,8 @@ class ControllerConfig:
         (README "Gain limit"). The tuned design identifies slowly (with the settling
         requirement of the study, and its leakage, its estimates stay near the prior);
         identification experiments use :data:`IDENTIFICATION_EXPERIMENT` (1000 1/s).
-    lambda1 : float, default 0.0 1/s; lambda2 : float, default 0.0 [-]
+    lambda1, lambda2 : float
+        Defaults 0.0 1/s and 0.0 [-].
         Eq 6 ``Gamma' = l1 Gamma - l2 Gamma psi_N psi_N^T Gamma`` (l1 >= 0, 0 <= l2 < 2). Both
         0: constant Gamma (the paper's practice).
     Gamma_trace_max : float or None, default None (= sum(Gamma_diag))
@@ -367,10 +383,6 @@ class ControllerConfig:
         (sign(0) = +1): a voltage authority below ``delta v_max`` is treated as ``delta``, which
         with the tuned value softens the inverse at small strokes.
 
-    Robust modifications of the gradient law (Ioannou & Sun 1996, ch. 8; README section 4.6)
-    ------------------------------------------------------------------------------------------
-    Each is off at 0 (dead zone, leakage) or 1 (gain margin), which reproduce the plain law bit
-    for bit; the tuned defaults switch all three on.
     dead_zone_N : float, default 0.27 N (tuned; 0: off)
         Bound d0 of the continuous dead zone on the prediction error: the gradient law uses
         ``eps_d = eps - d0`` (eps > d0), ``eps + d0`` (eps < -d0), else 0; the observer (eq 4)
@@ -388,8 +400,6 @@ class ControllerConfig:
         law as it is (``g < 2`` already holds by the step-size limit), 0.5 forbids the
         overshoot along psi (``g <= 1``).
 
-    Clipped-optimal (Dyke et al. 1996)
-    ----------------------------------
     nominal_masses_kg, nominal_stiffnesses_N_per_m, nominal_damping_N_s_per_m : tuples
         Nominal structure of the H2/LQG design, default Dyke et al. (1996) (sfm).
     lqg_accel_weight_s4_per_m2 : float, default 5041 s^4/m^2 (tuned)
@@ -405,11 +415,8 @@ class ControllerConfig:
     lqg_disp_noise_intensity_m2_s : float, default 3.9e-9 m^2 s (tuned)
         Intensity of the displacement sensor's noise.
 
-    Sensor ranges (input saturation)
-    --------------------------------
-    max_abs_displacement_m : 1.0 m; max_abs_velocity_m_per_s : 10.0 m/s;
-    max_abs_accel_m_per_s2 : 1000.0 m/s^2; max_abs_force_N : 1e6 N
-        Measurements are saturated to these ranges, as an ADC does, so that finite but absurd
+    max_abs_displacement_m, max_abs_velocity_m_per_s, max_abs_accel_m_per_s2, max_abs_force_N : float
+        Sensor ranges, default 1.0 m, 10.0 m/s, 1000.0 m/s^2, 1e6 N. Measurements are saturated to these ranges, as an ADC does, so that finite but absurd
         inputs cannot overflow the arithmetic (every product stays finite). Values far beyond
         any laboratory or building motion; the saturation is counted.
 
@@ -417,6 +424,17 @@ class ControllerConfig:
     ------
     ValueError
         Naming the field, the value and the rule.
+
+    Notes
+    -----
+    The defaults of the adaptive strategy (zeta, omega, kappa, P, Gamma, L, delta and the
+    robust modifications) and of the clipped-optimal one (the LQG weights and intensities) are
+    the designs of the design study ``mr-cosim tune default`` (:data:`TUNED_ADAPTIVE`,
+    :data:`TUNED_CLIPPED_OPTIMAL`; docs/results.md).
+
+    The robust modifications of the gradient law (Ioannou & Sun 1996, ch. 8; README section
+    4.6): each is off at 0 (dead zone, leakage) or 1 (gain margin), which reproduce the plain
+    law bit for bit; the tuned defaults switch all three on.
     """
 
     strategy: int = STRATEGY_ADAPTIVE
@@ -602,36 +620,72 @@ class ControllerConfig:
 
     # ---- derived quantities (construction time only)
     def theta_M0(self) -> tuple:
-        """Initial ``theta_M`` (paper eq 3) from the physical initial estimates."""
+        """Initial ``theta_M`` (paper eq 3) from the physical initial estimates.
+
+        Returns
+        -------
+        tuple of float
+        """
         return theta_from_physical(self.damper_initial_estimates, self.sigma_1_N_s_per_m)
 
     def theta_M_bounds(self) -> tuple:
-        """``(lower, upper)`` projection bounds in ``theta_M`` coordinates."""
+        """``(lower, upper)`` projection bounds in ``theta_M`` coordinates.
+
+        Returns
+        -------
+        tuple
+            ``(lower, upper)``, five floats each.
+        """
         s1 = self.sigma_1_N_s_per_m
         return (theta_from_physical(self.damper_lower_bounds, s1),
                 theta_from_physical(self.damper_upper_bounds, s1))
 
     def coordinate_nominal(self) -> tuple:
-        """Physical ``(sa, s0, a0, s2, sb)`` that fixes the balanced coordinates."""
+        """Physical ``(sa, s0, a0, s2, sb)`` that fixes the balanced coordinates.
+
+        Returns
+        -------
+        tuple of float
+        """
         return tuple(self.damper_initial_estimates if self.damper_coordinate_nominal is None
                      else self.damper_coordinate_nominal)
 
     def theta_M_scale(self) -> tuple:
-        """Scale ``S`` of the balanced coordinates ``theta_M = S vartheta`` [theta_i / 1]."""
+        """Scale ``S`` of the balanced coordinates ``theta_M = S vartheta`` [theta_i / 1].
+
+        Returns
+        -------
+        tuple of float
+        """
         sa, s0, a0, s2, sb = self.coordinate_nominal()
         p = dm.LuGreParams(sa, s0, self.sigma_1_N_s_per_m, s2, sb, a0)
         return balanced_coordinate_scale(p, self.v_max_V)
 
     def eq6_active(self) -> bool:
-        """True when eq 6 makes Gamma time-varying (lambda1 > 0 or lambda2 > 0)."""
+        """True when eq 6 makes Gamma time-varying (lambda1 > 0 or lambda2 > 0).
+
+        Returns
+        -------
+        bool
+        """
         return self.lambda1 > 0.0 or self.lambda2 > 0.0
 
     def gamma_trace_max(self) -> float:
-        """The trace cap of Gamma under eq 6 [1/s]."""
+        """The trace cap of Gamma under eq 6 [1/s].
+
+        Returns
+        -------
+        float
+        """
         return sum(self.Gamma_diag) if self.Gamma_trace_max is None else self.Gamma_trace_max
 
     def nominal_structure(self) -> "sfm.ShearFrameParams":
-        """The nominal structure of the clipped-optimal design."""
+        """The nominal structure of the clipped-optimal design.
+
+        Returns
+        -------
+        ShearFrameParams
+        """
         return sfm.ShearFrameParams(self.nominal_masses_kg, self.nominal_stiffnesses_N_per_m,
                                     self.nominal_damping_N_s_per_m)
 
@@ -656,6 +710,16 @@ def step_size_limits(config: ControllerConfig) -> dict:
 
     ``"reference"``: ``2 m1_min / kappa``: the sampled reference error obeys
     ``m1 xi_k+1 = (m1 - h kappa) xi_k + ...`` to first order.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        The law's configuration.
+
+    Returns
+    -------
+    dict
+        ``{"gradient", "leakage", "reference"}`` -> limit [s].
     """
     G = config.Gamma_diag
     lam = config.gamma_trace_max() if config.eq6_active() else max(G)
@@ -692,6 +756,13 @@ def validate_step_size(config: ControllerConfig, dt_s: float) -> None:
     calls this when ``dt_s`` changes); the gradient law itself is the raw discretisation and is
     not rescaled at run time. (The observer needs no step limit: its gain is capped at run time,
     README "Observer".)
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        The law's configuration.
+    dt_s : float
+        Communication step [s].
     """
     try:
         h = float(dt_s)
@@ -731,6 +802,24 @@ def observer_z_step(z_hat_m: float, velocity_m_per_s: float, a0_hat_per_m: float
     ``zs = (x' - L eps)/c`` (``lugre_z_step`` with the constant forcing ``x' - L eps``); for
     ``c h < 1e-8`` the series ``z0 + (u - c z0) h (1 - c h / 2)`` (relative error < 1e-16).
     With ``L eps = 0`` this is the plant's exact update (paper eq 2).
+
+    Parameters
+    ----------
+    z_hat_m : float
+        Observer state [m].
+    velocity_m_per_s : float
+        Piston velocity [m/s].
+    a0_hat_per_m : float
+        Estimated a0 [1/m].
+    L_eps_m_per_s : float
+        The correction ``L eps`` [m/s].
+    dt_s : float
+        Step [s].
+
+    Returns
+    -------
+    float
+        The new state [m].
     """
     u = velocity_m_per_s - L_eps_m_per_s
     c = a0_hat_per_m * abs(velocity_m_per_s)
@@ -778,6 +867,30 @@ def inverse_voltage(fc_N: float, z_hat_m: float, velocity_m_per_s: float, theta:
     choice (0 or v_max) on the side that moves the force towards ``fc``.
 
     Returns ``(v, v_c)`` [V].
+
+    Parameters
+    ----------
+    fc_N : float
+        Commanded force [N].
+    z_hat_m : float
+        Observer state [m].
+    velocity_m_per_s : float
+        Piston velocity [m/s].
+    theta : sequence of float
+        Current ``theta_M`` estimate.
+    sigma_1_N_s_per_m : float
+        The fixed s1 [N s/m].
+    L_eps_m_per_s : float
+        The observer's correction ``L eps`` [m/s].
+    delta_N_per_V : float
+        Regularisation delta [N/V].
+    v_max_V : float
+        Maximum voltage [V].
+
+    Returns
+    -------
+    tuple
+        The clipped voltage [V] and the unclipped one.
     """
     t1, t2, t3, t4, t5 = theta
     axz = abs(velocity_m_per_s) * z_hat_m
@@ -800,6 +913,20 @@ def clipped_optimal_voltage(fc_N: float, f_N: float, v_max_V: float) -> float:
 
     Full voltage when the measured force ``f`` has the sign of the command and is smaller in
     magnitude (more field raises |f|); else 0. At a tie (``f = 0`` or ``f = fc``) 0 V.
+
+    Parameters
+    ----------
+    fc_N : float
+        Desired force [N].
+    f_N : float
+        Measured force [N].
+    v_max_V : float
+        Maximum voltage [V].
+
+    Returns
+    -------
+    float
+        0 or ``v_max_V``.
     """
     return v_max_V if (fc_N - f_N) * f_N > 0.0 else 0.0
 
@@ -822,8 +949,10 @@ class LQGDesign:
     Qxx, Qxu, Ruu : LQR weights ``s^T Qxx s + 2 s^T Qxu f + Ruu f^2``
     K : LQR gain (1, 2n), ``fc = -K s_hat``
     P_lqr : stabilising solution of the control CARE
-    W : process noise intensity (1, 1); V : measurement noise intensity (n+1, n+1)
-    L_kf : continuous Kalman gain (2n, n+1); P_kf : stabilising solution of the filter CARE
+    W : process noise intensity (1, 1)
+    V : measurement noise intensity (n+1, n+1)
+    L_kf : continuous Kalman gain (2n, n+1)
+    P_kf : stabilising solution of the filter CARE
     """
 
     A: np.ndarray
@@ -853,6 +982,25 @@ def design_lqg(params: "sfm.ShearFrameParams", accel_weight_s4_per_m2: float,
     Kalman filter: process noise ``xg''`` (intensity W) through ``Bw``; noise on each
     accelerometer and on the displacement sensor (intensities V); the measured force is a known
     input. ``L_kf = P C^T V^-1`` from the dual CARE.
+
+    Parameters
+    ----------
+    params : ShearFrameParams
+        The nominal structure.
+    accel_weight_s4_per_m2 : float
+        Weight q on each absolute floor acceleration.
+    force_weight_per_N2 : float
+        Weight r on the control force.
+    ground_accel_intensity : float
+        Intensity W of the white ground acceleration [m^2/s^3].
+    accel_noise_intensity : float
+        Intensity of each accelerometer's noise [m^2/s^3].
+    disp_noise_intensity : float
+        Intensity of the displacement sensor's noise [m^2 s].
+
+    Returns
+    -------
+    LQGDesign
     """
     n = params.n_stories
     A, B = sfm.state_space(params)
@@ -893,6 +1041,18 @@ def discretize_kalman(design: LQGDesign, dt_s: float) -> dict:
 
     Returns a dict with ``Phi, Gu, Qd, Rd, Pp, M`` and ``G``, the fused per-step matrix:
     ``[fc; s_hat_k+1|k] = G [s_hat_k|k-1; y_k; f_k]``.
+
+    Parameters
+    ----------
+    design : LQGDesign
+        The continuous design.
+    dt_s : float
+        Sample step [s].
+
+    Returns
+    -------
+    dict
+        The sampled filter's matrices.
     """
     h = float(dt_s)
     A, Bu, Bw = design.A, design.Bu, design.Bw
@@ -1042,7 +1202,12 @@ class MRControllerLaw:
         self.saturation_count = 0
 
     def state_names(self) -> tuple:
-        """Names of the entries of :meth:`get_state`."""
+        """Names of the entries of :meth:`get_state`.
+
+        Returns
+        -------
+        tuple of str
+        """
         n2 = 2 * self.n_stories
         return (("v_prev_V", "z_hat_m", "w_m2") + tuple(f"theta_M[{i}]" for i in range(5))
                 + tuple(f"Gamma[{i}][{j}]" for i in range(5) for j in range(5))
@@ -1052,7 +1217,12 @@ class MRControllerLaw:
                    "z_hat_diag_m", "xi_m_per_s", "voltage_V", "saturation_count"))
 
     def get_state(self) -> tuple:
-        """Every internal state and diagnostic as a tuple of floats (:meth:`state_names`)."""
+        """Every internal state and diagnostic as a tuple of floats (:meth:`state_names`).
+
+        Returns
+        -------
+        tuple of float
+        """
         gam = tuple(self._gam[i][j] for i in range(5) for j in range(5)) if self._eq6 else \
             tuple(self._gdiag[i] if i == j else 0.0 for i in range(5) for j in range(5))
         return ((self._v_prev, self._z, self._w) + tuple(self._th) + gam + (self._q,)
@@ -1063,7 +1233,13 @@ class MRControllerLaw:
 
     def set_state(self, state: Sequence[float]) -> None:
         """Restore a tuple from :meth:`get_state` (length and finiteness checked): the next
-        steps then reproduce bit for bit."""
+        steps then reproduce bit for bit.
+
+        Parameters
+        ----------
+        state : sequence of float
+            What :meth:`get_state` returned.
+        """
         names = self.state_names()
         try:
             s = tuple(state)
@@ -1116,7 +1292,17 @@ class MRControllerLaw:
     def kalman_gain_matrix(self, dt_s: float):
         """The clipped-optimal strategy's fused per-step matrix ``G`` for the step ``dt_s``
         (``discretize_kalman(design, dt_s)["G"]``, the array :meth:`step` uses), or None for the
-        other strategies."""
+        other strategies.
+
+        Parameters
+        ----------
+        dt_s : float
+            Step [s].
+
+        Returns
+        -------
+        ndarray
+        """
         if self._lqg is None:
             return None
         G = self._kf_cache.get(dt_s)
@@ -1164,6 +1350,26 @@ class MRControllerLaw:
         Returns the voltage [V] in ``[0, v_max_V]``. Raises ValueError naming the input for a
         non-finite measurement, a wrong number of accelerations, or a step size beyond the
         discrete limits (:func:`validate_step_size`).
+
+        Parameters
+        ----------
+        x1_m, x2_m : float
+            Displacements of floors 1 and 2 relative to the ground [m].
+        v1_m_per_s, v2_m_per_s : float
+            Their velocities [m/s].
+        ground_accel_m_per_s2 : float
+            Ground acceleration [m/s^2].
+        damper_force_N : float
+            Measured damper force [N] (produced with the previous voltage).
+        abs_accel_m_per_s2 : sequence of float
+            Absolute acceleration of every floor [m/s^2].
+        dt_s : float
+            The step [s].
+
+        Returns
+        -------
+        float
+            The voltage [V] held over the step.
         """
         xr, vr = self._xr, self._vr
         x1, x2, xd, x2d = x1_m, x2_m, v1_m_per_s, v2_m_per_s
@@ -1366,6 +1572,22 @@ class MRControllerLaw:
         ``[0, v_max_V]``) is the voltage held over ``[t_k, t_k+1)``. Exactly the observer and
         gradient updates of :meth:`step`; the reference filter and the Kalman filter are not
         advanced. Returns the identification error ``eps`` [N] at ``t_k``.
+
+        Parameters
+        ----------
+        v1_m_per_s : float
+            Piston (floor-1) velocity [m/s].
+        damper_force_N : float
+            Measured damper force [N].
+        applied_voltage_V : float
+            The voltage applied over the step [V].
+        dt_s : float
+            The step [s].
+
+        Returns
+        -------
+        float
+            The estimated force [N].
         """
         xd, f = v1_m_per_s, damper_force_N
         if not -self._vr <= xd <= self._vr:

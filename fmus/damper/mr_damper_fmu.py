@@ -73,7 +73,12 @@ INPUTS = ("displacement", "velocity", "voltage")
 
 
 def variable_table() -> list:
-    """The FMU's variables, in value-reference order (the one place each is described)."""
+    """The FMU's variables, in value-reference order (the one place each is described).
+
+    Returns
+    -------
+    list of VarSpec
+    """
     return list(_variable_table())
 
 

@@ -104,8 +104,10 @@ class LuGreParams:
     """Modified LuGre damper parameters, paper eqs (1)-(2), units of DESIGN.md sec 2.
 
     Fields (values of the paper's identified "seed" preset in brackets; source: the paper,
-    "Experimental results"; other presets in ``fmus/damper/README.md``):
+    "Experimental results"; other presets in ``fmus/damper/README.md``).
 
+    Attributes
+    ----------
     sigma_a_N_per_m : float
         sa, stiffness of z [N/m] (15.1e3).
     sigma_0_N_per_m_V : float
@@ -157,6 +159,10 @@ class LuGreParams:
 
         ``theta_M = (sa, s0, s1 a0, s1 + s2, sb)``, so that ``f = theta_M . phi_M`` with
         ``phi_M`` from :func:`lugre_regressor`.
+
+        Returns
+        -------
+        ndarray
         """
         return np.array(
             [
@@ -175,6 +181,17 @@ class LuGreParams:
 
         Only five combinations of the six parameters are identifiable from eq (3); with ``s1``
         fixed: ``a0 = theta3 / s1``, ``s2 = theta4 - s1`` (DESIGN.md sec 2).
+
+        Parameters
+        ----------
+        theta : sequence of float
+            ``theta_M``.
+        sigma_1_N_s_per_m : float
+            The known s1 [N s/m].
+
+        Returns
+        -------
+        LuGreParams
         """
         th = [float(t) for t in theta]
         _check("theta", list(theta), "", len(th) == 5, "must have 5 entries (theta_M of eq 3)")
@@ -201,6 +218,8 @@ class BoucWenParams:
     reproduced" from Spencer, Dyke, Sain & Carlson, ASCE J. Eng. Mech. 123(3):230-238, 1997,
     converted from N, cm to N, m); see ``fmus/damper/README.md`` for which were checked.
 
+    Attributes
+    ----------
     c0a_N_s_per_m : float
         viscous damping at large velocity, voltage-independent part [N s/m] (2100).
     c0b_N_s_per_m_V : float
@@ -291,11 +310,21 @@ class BoucWenParams:
              f"must satisfy -gamma < beta <= gamma (gamma = {g!r} 1/m^2) for a bounded z")
 
     def preload_N(self) -> float:
-        """Accumulator preload ``k1 x0`` [N] that the zeroed load cell removes (DESIGN sec 7)."""
+        """Accumulator preload ``k1 x0`` [N] that the zeroed load cell removes (DESIGN sec 7).
+
+        Returns
+        -------
+        float
+        """
         return self.k1_N_per_m * self.x0_m
 
     def z_bound_m(self) -> float:
-        """Bound ``(A / (gamma + beta))^(1/n)`` of |z| [m], reached at steady sliding."""
+        """Bound ``(A / (gamma + beta))^(1/n)`` of |z| [m], reached at steady sliding.
+
+        Returns
+        -------
+        float
+        """
         return (self.A / (self.gamma_per_m2 + self.beta_per_m2)) ** (1.0 / self.n)
 
 
@@ -402,6 +431,22 @@ def lugre_z_step(z_m: float, velocity_m_per_s: float, a0_per_m: float, dt_s: flo
     written with ``expm1`` so that small ``a0 |x'| dt`` keeps full precision. At ``x' = 0`` z is
     frozen. If ``|z0| <= 1/a0`` the result is a convex combination of ``z0`` and ``zs``, so
     ``|z| <= 1/a0`` stays true. No input checks (hot path): the damper classes check.
+
+    Parameters
+    ----------
+    z_m : float
+        Internal state [m].
+    velocity_m_per_s : float
+        Piston velocity [m/s], held.
+    a0_per_m : float
+        a0 [1/m].
+    dt_s : float
+        Step [s].
+
+    Returns
+    -------
+    float
+        The new state [m].
     """
     if velocity_m_per_s == 0.0:
         return z_m
@@ -410,12 +455,40 @@ def lugre_z_step(z_m: float, velocity_m_per_s: float, a0_per_m: float, dt_s: flo
 
 
 def lugre_z_derivative(z_m: float, velocity_m_per_s: float, a0_per_m: float) -> float:
-    """Right-hand side of paper eq (2), ``z' = x' - a0 |x'| z`` [m/s] (for monolithic solvers)."""
+    """Right-hand side of paper eq (2), ``z' = x' - a0 |x'| z`` [m/s] (for monolithic solvers).
+
+    Parameters
+    ----------
+    z_m : float
+        Internal state [m].
+    velocity_m_per_s : float
+        Piston velocity [m/s].
+    a0_per_m : float
+        a0 [1/m].
+
+    Returns
+    -------
+    float
+    """
     return velocity_m_per_s - a0_per_m * abs(velocity_m_per_s) * z_m
 
 
 def lugre_regressor(z_m: float, velocity_m_per_s: float, voltage_V: float) -> tuple:
-    """Regressor of eq (3): ``phi_M = (z, z v, -|x'| z, x', x' v)`` (DESIGN.md sec 2)."""
+    """Regressor of eq (3): ``phi_M = (z, z v, -|x'| z, x', x' v)`` (DESIGN.md sec 2).
+
+    Parameters
+    ----------
+    z_m : float
+        Internal state [m].
+    velocity_m_per_s : float
+        Piston velocity [m/s].
+    voltage_V : float
+        Voltage [V].
+
+    Returns
+    -------
+    tuple of float
+    """
     return (
         z_m,
         z_m * voltage_V,
@@ -430,6 +503,21 @@ def lugre_force(z_m: float, velocity_m_per_s: float, voltage_V: float, p: LuGreP
 
     ``f = sa z + s0 z v + s1 (x' - a0 |x'| z) + s2 x' + sb x' v``. Equal to
     ``p.theta() . lugre_regressor(z, x', v)``. No clipping of ``v`` here.
+
+    Parameters
+    ----------
+    z_m : float
+        Internal state [m].
+    velocity_m_per_s : float
+        Piston velocity [m/s].
+    voltage_V : float
+        Voltage [V].
+    p : LuGreParams
+        Parameters.
+
+    Returns
+    -------
+    float
     """
     xd = velocity_m_per_s
     zd = xd - p.a0_per_m * abs(xd) * z_m
@@ -446,6 +534,18 @@ def clip_voltage(voltage_V: float, v_max_V: float) -> tuple:
     The damper can only dissipate and its driver saturates (DESIGN.md sec 2, ``SAT``).
     ``v`` exactly 0 or ``v_max`` is not counted as clipped. Raises ValueError on a non-finite
     ``voltage_V``.
+
+    Parameters
+    ----------
+    voltage_V : float
+        The command [V].
+    v_max_V : float
+        Maximum voltage [V].
+
+    Returns
+    -------
+    tuple
+        ``(clipped voltage, was_clipped)``.
     """
     if 0.0 <= voltage_V <= v_max_V:
         return float(voltage_V), False
@@ -466,6 +566,24 @@ def spencer_state_derivative(y_m: float, z_m: float, u_V: float, displacement_m:
 
     ``voltage_V`` is the (already clipped) command ``v`` driving the filter. Plain floats; meant
     for monolithic reference solvers (e.g. ``solve_ivp``), not for the per-step path.
+
+    Parameters
+    ----------
+    y_m, z_m : float
+        Internal displacement and Bouc-Wen state [m].
+    u_V : float
+        Filtered voltage [V].
+    displacement_m, velocity_m_per_s : float
+        Piston displacement [m] and velocity [m/s].
+    voltage_V : float
+        Command voltage [V].
+    p : BoucWenParams
+        Parameters.
+
+    Returns
+    -------
+    tuple of float
+        ``(y', z', u')``.
     """
     u = u_V
     c0 = p.c0a_N_s_per_m + p.c0b_N_s_per_m_V * u
@@ -486,6 +604,21 @@ def spencer_force(y_m: float, z_m: float, u_V: float, displacement_m: float,
 
     The published ``f = c1 y' + k1 (x - x0)`` minus its constant preload ``-k1 x0``
     (DESIGN.md sec 7).
+
+    Parameters
+    ----------
+    y_m, z_m : float
+        Internal displacement and Bouc-Wen state [m].
+    u_V : float
+        Filtered voltage [V].
+    displacement_m, velocity_m_per_s : float
+        Piston displacement [m] and velocity [m/s].
+    p : BoucWenParams
+        Parameters.
+
+    Returns
+    -------
+    float
     """
     u = u_V
     c0 = p.c0a_N_s_per_m + p.c0b_N_s_per_m_V * u
@@ -511,6 +644,13 @@ class LuGreDamper:
     :meth:`force_N` evaluates eq (3) at the current ``z`` with the given (clipped) inputs.
     :meth:`step` holds ``x'`` and ``v`` constant over ``dt`` and applies :func:`lugre_z_step`
     (the voltage does not enter the z dynamics).
+
+    Parameters
+    ----------
+    params : LuGreParams
+        The model's parameters.
+    v_max_V : float
+        Maximum voltage [V]: commands are clipped to ``[0, v_max_V]``.
 
     Attributes
     ----------
@@ -554,6 +694,19 @@ class LuGreDamper:
 
         ``voltage_V`` is clipped to ``[0, v_max_V]`` (not counted: only :meth:`step` counts).
         ``displacement_m`` does not enter the LuGre force; it is checked for finiteness only.
+
+        Parameters
+        ----------
+        displacement_m : float
+            Piston displacement [m].
+        velocity_m_per_s : float
+            Piston velocity [m/s].
+        voltage_V : float
+            Command voltage [V] (clipped).
+
+        Returns
+        -------
+        float
         """
         xd = velocity_m_per_s
         if not (math.isfinite(displacement_m)):
@@ -574,7 +727,19 @@ class LuGreDamper:
 
     def step(self, displacement_m: float, velocity_m_per_s: float, voltage_V: float,
              dt_s: float) -> None:
-        """Advance ``z`` over ``dt_s`` holding the inputs (exact, :func:`lugre_z_step`)."""
+        """Advance ``z`` over ``dt_s`` holding the inputs (exact, :func:`lugre_z_step`).
+
+        Parameters
+        ----------
+        displacement_m : float
+            Piston displacement [m].
+        velocity_m_per_s : float
+            Piston velocity [m/s].
+        voltage_V : float
+            Command voltage [V] (clipped).
+        dt_s : float
+            Step [s].
+        """
         xd = velocity_m_per_s
         if not (math.isfinite(displacement_m)):
             raise _nonfinite_input("displacement_m", displacement_m, "m")
@@ -599,11 +764,22 @@ class LuGreDamper:
             self.z_m = z + (zs - z) * -math.expm1(-a0 * abs(xd) * dt_s)
 
     def get_state(self) -> tuple:
-        """Full internal state, entries named by :attr:`STATE_NAMES`."""
+        """Full internal state, entries named by :attr:`STATE_NAMES`.
+
+        Returns
+        -------
+        tuple of float
+        """
         return (self.z_m, self.filtered_voltage_V, float(self.clip_count))
 
     def set_state(self, state: Sequence[float]) -> None:
-        """Restore a tuple from :meth:`get_state` (length and finiteness checked)."""
+        """Restore a tuple from :meth:`get_state` (length and finiteness checked).
+
+        Parameters
+        ----------
+        state : sequence of float
+            What :meth:`get_state` returned.
+        """
         s = tuple(state)
         if len(s) != len(self.STATE_NAMES):
             raise ValueError(f"state = {s!r}: must have {len(self.STATE_NAMES)} entries "
@@ -627,7 +803,21 @@ _RK4_MAX_SUBSTEPS = 20000
 
 def too_fast_message(velocity_m_per_s: float, dt_s: float, substeps: int) -> str:
     """Why :meth:`SpencerBoucWenDamper.step` refuses a step needing ``substeps`` RK4 sub-steps
-    (more than ``_RK4_MAX_SUBSTEPS``); also the compiled closed loop's message."""
+    (more than ``_RK4_MAX_SUBSTEPS``); also the compiled closed loop's message.
+
+    Parameters
+    ----------
+    velocity_m_per_s : float
+        Piston velocity [m/s].
+    dt_s : float
+        Step [s].
+    substeps : int
+        The RK4 sub-steps it would need.
+
+    Returns
+    -------
+    str
+    """
     return (f"velocity_m_per_s = {velocity_m_per_s!r} m/s: too fast for dt_s = {dt_s!r} s (needs {substeps} "
             f"RK4 sub-steps > {_RK4_MAX_SUBSTEPS})")
 
@@ -666,6 +856,15 @@ class SpencerBoucWenDamper:
 
     Force (:meth:`force_N`): ``f = c1(u) y' + k1 x`` (preload ``k1 x0`` removed, DESIGN.md
     sec 7), direct feedthrough of ``x`` and ``x'`` (through ``y'``), none of the voltage.
+
+    Parameters
+    ----------
+    params : BoucWenParams
+        The model's parameters.
+    v_max_V : float
+        Maximum voltage [V]: commands are clipped to ``[0, v_max_V]``.
+    velocity_hold : {"linear", "constant"}
+        How the piston velocity is held over a step (see above).
 
     Attributes
     ----------
@@ -727,6 +926,19 @@ class SpencerBoucWenDamper:
 
         ``voltage_V`` is checked for finiteness only: it acts through the filter state ``u``
         and so has no direct feedthrough (no algebraic loop, DESIGN.md sec 7).
+
+        Parameters
+        ----------
+        displacement_m : float
+            Piston displacement [m].
+        velocity_m_per_s : float
+            Piston velocity [m/s].
+        voltage_V : float
+            Command voltage [V] (the force depends on it through the filtered voltage only).
+
+        Returns
+        -------
+        float
         """
         x = displacement_m
         xd = velocity_m_per_s
@@ -745,7 +957,19 @@ class SpencerBoucWenDamper:
     # ---- step ----------------------------------------------------------------------------
     def step(self, displacement_m: float, velocity_m_per_s: float, voltage_V: float,
              dt_s: float) -> None:
-        """Advance ``(y, z, u)`` over ``dt_s`` with the inputs held (see class docstring)."""
+        """Advance ``(y, z, u)`` over ``dt_s`` with the inputs held (see class docstring).
+
+        Parameters
+        ----------
+        displacement_m : float
+            Piston displacement [m].
+        velocity_m_per_s : float
+            Piston velocity [m/s].
+        voltage_V : float
+            Command voltage [V] (clipped).
+        dt_s : float
+            Step [s].
+        """
         x0 = displacement_m
         xd = velocity_m_per_s
         if not (math.isfinite(x0)):
@@ -886,12 +1110,23 @@ class SpencerBoucWenDamper:
 
     # ---- state ---------------------------------------------------------------------------
     def get_state(self) -> tuple:
-        """Full internal state, entries named by :attr:`STATE_NAMES`."""
+        """Full internal state, entries named by :attr:`STATE_NAMES`.
+
+        Returns
+        -------
+        tuple of float
+        """
         return (self.y_m, self.z_m, self.filtered_voltage_V, float(self.clip_count),
                 self._xd_prev, self._dt_prev)
 
     def set_state(self, state: Sequence[float]) -> None:
-        """Restore a tuple from :meth:`get_state` (length and finiteness checked)."""
+        """Restore a tuple from :meth:`get_state` (length and finiteness checked).
+
+        Parameters
+        ----------
+        state : sequence of float
+            What :meth:`get_state` returned.
+        """
         s = tuple(state)
         if len(s) != len(self.STATE_NAMES):
             raise ValueError(f"state = {s!r}: must have {len(self.STATE_NAMES)} entries "
@@ -914,7 +1149,17 @@ _KINDS = {"lugre": LuGreParams, "bouc_wen": BoucWenParams}
 
 
 def params_kind(params: DamperParams) -> str:
-    """``"lugre"`` for :class:`LuGreParams`, ``"bouc_wen"`` for :class:`BoucWenParams`."""
+    """``"lugre"`` for :class:`LuGreParams`, ``"bouc_wen"`` for :class:`BoucWenParams`.
+
+    Parameters
+    ----------
+    params : LuGreParams or BoucWenParams
+        Parameters.
+
+    Returns
+    -------
+    str
+    """
     for kind, cls in _KINDS.items():
         if isinstance(params, cls):
             return kind
@@ -922,7 +1167,17 @@ def params_kind(params: DamperParams) -> str:
 
 
 def params_to_dict(params: DamperParams) -> dict:
-    """Parameters as ``{field name: float}`` (round trip with :func:`params_from_dict`)."""
+    """Parameters as ``{field name: float}`` (round trip with :func:`params_from_dict`).
+
+    Parameters
+    ----------
+    params : LuGreParams or BoucWenParams
+        Parameters.
+
+    Returns
+    -------
+    dict
+    """
     params_kind(params)
     return {f.name: float(getattr(params, f.name)) for f in fields(params)}
 
@@ -931,6 +1186,17 @@ def params_from_dict(kind: str, d: Mapping[str, float]) -> DamperParams:
     """Build parameters of ``kind`` (``"lugre"`` or ``"bouc_wen"``) from a field-name dict.
 
     Every field is required and no other key is accepted (a typo must not be ignored).
+
+    Parameters
+    ----------
+    kind : {"lugre", "bouc_wen"}
+        The model.
+    d : mapping
+        Field name -> value (every field, no other).
+
+    Returns
+    -------
+    LuGreParams or BoucWenParams
     """
     if kind not in _KINDS:
         raise ValueError(f"kind = {kind!r}: must be one of {sorted(_KINDS)}")
@@ -950,6 +1216,17 @@ def make_damper(preset_name_or_params: Union[str, DamperParams],
 
     :class:`LuGreParams` give a :class:`LuGreDamper`, :class:`BoucWenParams` a
     :class:`SpencerBoucWenDamper` (default linear velocity hold).
+
+    Parameters
+    ----------
+    preset_name_or_params : str or LuGreParams or BoucWenParams
+        A key of :data:`PRESETS`, or parameters.
+    v_max_V : float
+        Maximum voltage [V].
+
+    Returns
+    -------
+    LuGreDamper or SpencerBoucWenDamper
     """
     p = preset_name_or_params
     if isinstance(p, str):

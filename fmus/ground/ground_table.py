@@ -108,6 +108,20 @@ def interpolate(samples: Sequence[float], dt_s: float, t_s: float) -> float:
     scalar path of ``cosim.ground_motions.GroundMotion.at``, so the FMU and the master agree bit
     for bit at equal times.
 
+    Parameters
+    ----------
+    samples : sequence of float
+        The record [m/s^2], sample k at ``k dt_s``.
+    dt_s : float
+        Sample step [s].
+    t_s : float
+        Time [s].
+
+    Returns
+    -------
+    float
+        0 outside the record.
+
     Raises
     ------
     ValueError
@@ -165,7 +179,17 @@ class GroundTable:
         return (len(self.samples) - 1) * self.dt_s
 
     def at(self, t_s: float) -> float:
-        """Scaled ground acceleration at ``t_s`` [m/s^2] (:func:`interpolate`)."""
+        """Scaled ground acceleration at ``t_s`` [m/s^2] (:func:`interpolate`).
+
+        Parameters
+        ----------
+        t_s : float
+            Time [s].
+
+        Returns
+        -------
+        float
+        """
         return interpolate(self.samples, self.dt_s, t_s)
 
 
@@ -182,6 +206,19 @@ def _clean(text: str) -> str:
 def format_record_csv(dt_s: float, accel_m_per_s2: Sequence[float], name: str = "", source: str = "") -> str:
     """The text of a record file (see the module docstring); round-trips through
     :func:`parse_record_csv` bit for bit.
+
+    Parameters
+    ----------
+    dt_s : float
+        Sample step [s].
+    accel_m_per_s2 : sequence of float
+        Samples [m/s^2].
+    name, source : str
+        Written into the header.
+
+    Returns
+    -------
+    str
 
     Raises
     ------
@@ -203,6 +240,17 @@ def format_record_csv(dt_s: float, accel_m_per_s2: Sequence[float], name: str = 
 
 def parse_record_csv(text: str, where: str = RECORD_FILE_NAME) -> GroundRecord:
     """Read the text of a record file.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    where : str
+        The file's name, for messages.
+
+    Returns
+    -------
+    GroundRecord
 
     Raises
     ------
@@ -263,7 +311,17 @@ def parse_record_csv(text: str, where: str = RECORD_FILE_NAME) -> GroundRecord:
 
 
 def read_record(path) -> GroundRecord:
-    """Read a record file (:func:`parse_record_csv`); a missing file is a ValueError too."""
+    """Read a record file (:func:`parse_record_csv`); a missing file is a ValueError too.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    GroundRecord
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8", errors="replace")

@@ -19,7 +19,12 @@ from fmus.ground import ground_table as gt
 
 
 def variable_table() -> list:
-    """The FMU's variables, in value-reference order (the one place each is described)."""
+    """The FMU's variables, in value-reference order (the one place each is described).
+
+    Returns
+    -------
+    list of VarSpec
+    """
     V = fmi.VarSpec
     return [
         V("acceleration", "output", "m/s2",

@@ -15,7 +15,17 @@ from fmus.structure import shear_frame_models as sfm
 
 
 def variable_table(n_stories: int) -> list:
-    """The FMU's variables, in value-reference order (the one place each is described)."""
+    """The FMU's variables, in value-reference order (the one place each is described).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories of the FMU.
+
+    Returns
+    -------
+    list of VarSpec
+    """
     return list(_variable_table(n_stories))
 
 

@@ -148,6 +148,10 @@ def dyke1996_params() -> ShearFrameParams:
     and c = 125, 50, 50 N s/m reproduce every entry but K22 (0.15 % low). Undamped modes:
     5.440, 15.810, 23.631 Hz (published K: 5.457, 15.811, 23.638 Hz; the paper rounds to
     5.5, 15.8, 23.6 Hz). See README.md.
+
+    Returns
+    -------
+    ShearFrameParams
     """
     return ShearFrameParams(
         masses_kg=(DYKE1996_FLOOR_MASS_KG,) * 3,
@@ -170,6 +174,11 @@ def dyke1996_published_matrices() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     DESIGN.md section 3. Only for comparison: this K is not of shear-frame form (K22), so the
     simulation uses ``dyke1996_params`` instead.
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(M, C, K)``.
     """
     m = DYKE1996_FLOOR_MASS_KG * np.eye(3)
     c = np.array([[175.0, -50.0, 0.0], [-50.0, 100.0, -50.0], [0.0, -50.0, 50.0]])
@@ -181,6 +190,21 @@ def uniform_params(n_stories, mass_kg, stiffness_N_per_m, damping_N_s_per_m) -> 
     """Shear frame with ``n_stories`` identical stories (mass [kg], stiffness [N/m], damping
     [N s/m] per story). Its undamped frequencies have the closed form
     ``w_j = 2 sqrt(k/m) sin((2j-1) pi / (2(2N+1)))``, j = 1..N.
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+    mass_kg : float
+        Each floor's mass [kg].
+    stiffness_N_per_m : float
+        Each story's stiffness [N/m].
+    damping_N_s_per_m : float
+        Each story's damping [N s/m].
+
+    Returns
+    -------
+    ShearFrameParams
     """
     if isinstance(n_stories, bool) or not isinstance(n_stories, (int, np.integer)) or n_stories < 1:
         raise ValueError(f"n_stories = {n_stories!r}: must be an integer >= 1")
@@ -210,6 +234,16 @@ def mck_matrices(p: ShearFrameParams) -> tuple[np.ndarray, np.ndarray, np.ndarra
     """Mass [kg], damping [N s/m] and stiffness [N/m] matrices of eq. (8), each N x N.
 
     ``M = diag(m)``; C and K tridiagonal of shear-frame form (module docstring).
+
+    Parameters
+    ----------
+    p : ShearFrameParams
+        The frame.
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(M, C, K)``.
     """
     m = np.diag(np.asarray(p.masses_kg, dtype=float))
     c = _tridiagonal_shear_form(p.damping_N_s_per_m)
@@ -235,6 +269,11 @@ def state_space(p: ShearFrameParams) -> tuple[np.ndarray, np.ndarray]:
     -------
     A : ndarray, shape (2N, 2N)
     B : ndarray, shape (2N, 2)
+
+    Parameters
+    ----------
+    p : ShearFrameParams
+        The frame.
     """
     n = p.n_stories
     m, c, k = mck_matrices(p)
@@ -255,6 +294,15 @@ def output_matrix(p: ShearFrameParams) -> np.ndarray:
     ``y = [x_1..x_N, x'_1..x'_N, xa''_1..xa''_N, d_1..d_N]`` (m, m/s, m/s^2, m) with
     ``xa'' = M^-1 (gamma f - C x' - K x)`` (the xg'' column is zero: the ground acceleration
     cancels in the absolute acceleration) and ``d_i = x_i - x_{i-1}``, ``x_0 = 0``.
+
+    Parameters
+    ----------
+    p : ShearFrameParams
+        The frame.
+
+    Returns
+    -------
+    ndarray
     """
     n = p.n_stories
     a, b = state_space(p)
@@ -274,6 +322,15 @@ def output_names(n_stories: int) -> list[str]:
 
     ``displacement[i]`` [m] and ``velocity[i]`` [m/s] relative to the ground,
     ``acceleration[i]`` absolute [m/s^2], ``drift[i]`` [m].
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    list of str
     """
     out = []
     for base in ("displacement", "velocity", "acceleration", "drift"):
@@ -286,6 +343,15 @@ def natural_frequencies_hz(p: ShearFrameParams) -> np.ndarray:
 
     Computed from the symmetric matrix ``M^-1/2 K M^-1/2`` (M is diagonal), whose eigenvalues
     a symmetric solver returns to an absolute accuracy of a few eps * ||M^-1/2 K M^-1/2||.
+
+    Parameters
+    ----------
+    p : ShearFrameParams
+        The frame.
+
+    Returns
+    -------
+    ndarray
     """
     _, _, k = mck_matrices(p)
     r = 1.0 / np.sqrt(np.asarray(p.masses_kg, dtype=float))
@@ -312,6 +378,13 @@ def discretize_zoh(p: ShearFrameParams, dt_s: float) -> tuple[np.ndarray, np.nda
     -------
     Ad : ndarray, shape (2N, 2N)
     Bd : ndarray, shape (2N, 2)
+
+    Parameters
+    ----------
+    p : ShearFrameParams
+        The frame.
+    dt_s : float
+        Step [s].
     """
     _check_dt(dt_s)
     a, b = state_space(p)
@@ -366,6 +439,7 @@ class ShearFrame:
 
     @property
     def n_stories(self) -> int:
+        """Number of stories N."""
         return self._n
 
     @property
@@ -387,7 +461,18 @@ class ShearFrame:
         return abd
 
     def discrete_matrices(self, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Copies of the cached ``(Ad, Bd)`` for ``dt_s`` (computed on first use)."""
+        """Copies of the cached ``(Ad, Bd)`` for ``dt_s`` (computed on first use).
+
+        Parameters
+        ----------
+        dt_s : float
+            Step [s].
+
+        Returns
+        -------
+        tuple of ndarray
+            ``(Ad, Bd)``.
+        """
         abd = self._abd(dt_s)
         return abd[:, : self._n2].copy(), abd[:, self._n2 :].copy()
 
@@ -395,6 +480,15 @@ class ShearFrame:
         """Advance the state by ``dt_s`` [s], both inputs held constant: exact update.
 
         ``s+ = Ad s + Bd [xg''; f]`` (``discretize_zoh``), ``xg''`` [m/s^2], ``f`` [N].
+
+        Parameters
+        ----------
+        ground_accel_m_per_s2 : float
+            Ground acceleration [m/s^2].
+        damper_force_N : float
+            Damper force [N].
+        dt_s : float
+            Step [s].
 
         Raises
         ------
@@ -430,25 +524,60 @@ class ShearFrame:
         Displacement [m] and velocity [m/s] relative to the ground, absolute acceleration
         [m/s^2] ``M^-1 (gamma f - C x' - K x)`` at the current state with the damper force
         ``damper_force_N`` [N] (direct feedthrough), drift [m]. Names: ``output_names(N)``.
+
+        Parameters
+        ----------
+        damper_force_N : float
+            Damper force [N].
+
+        Returns
+        -------
+        list of float
         """
         return self._output_array(damper_force_N).tolist()
 
     def absolute_acceleration_m_per_s2(self, damper_force_N) -> np.ndarray:
-        """Absolute floor accelerations ``x'' + xg'' = M^-1 (gamma f - C x' - K x)`` [m/s^2]."""
+        """Absolute floor accelerations ``x'' + xg'' = M^-1 (gamma f - C x' - K x)`` [m/s^2].
+
+        Parameters
+        ----------
+        damper_force_N : float
+            Damper force [N].
+
+        Returns
+        -------
+        ndarray
+        """
         n = self._n
         return self._output_array(damper_force_N)[2 * n : 3 * n].copy()
 
     def drift_m(self) -> np.ndarray:
-        """Inter-story drifts ``x_i - x_{i-1}``, ``x_0 = 0`` [m]."""
+        """Inter-story drifts ``x_i - x_{i-1}``, ``x_0 = 0`` [m].
+
+        Returns
+        -------
+        ndarray
+        """
         x = self._z[: self._n]
         return np.diff(x, prepend=0.0)
 
     def get_state(self) -> tuple[float, ...]:
-        """State ``(x_1..x_N, v_1..v_N)`` as Python floats (exact copy)."""
+        """State ``(x_1..x_N, v_1..v_N)`` as Python floats (exact copy).
+
+        Returns
+        -------
+        tuple of float
+        """
         return tuple(self._s.tolist())
 
     def set_state(self, state) -> None:
-        """Restore a state from ``get_state`` (2N finite numbers); bit-for-bit."""
+        """Restore a state from ``get_state`` (2N finite numbers); bit-for-bit.
+
+        Parameters
+        ----------
+        state : sequence of float
+            What :meth:`get_state` returned.
+        """
         values = _as_float_tuple("state", state)
         if len(values) != self._n2:
             raise ValueError(f"len(state) = {len(values)}: must be 2 * n_stories = {self._n2}")
