@@ -24,6 +24,18 @@ def _positive_stories(text: str) -> int:
 
 
 def cmd_build(args) -> int:
+    """``mr-cosim build``: write the FMUs (and, with ``--native``, MRControllerNative.fmu).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     out = Path(args.out)
     models = fmu_build.available_models()
     print(f"building {', '.join(models)} ({args.stories} stories) into {out}/")
@@ -43,7 +55,44 @@ def cmd_build(args) -> int:
     return 0
 
 
+def cmd_docs(args) -> int:
+    """Write (or ``--check``) every generated section of the checkout's documentation.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``check``: only report stale sections.
+
+    Returns
+    -------
+    int
+        0, or 1 when ``--check`` finds a stale section.
+    """
+    from . import docs
+
+    if not (docs.ROOT / "docs").is_dir():
+        raise ValueError(f"{docs.ROOT}: not a checkout of mr-cosim (no docs/); run it from the source tree")
+    changed = docs.write_all(check=args.check)
+    for path in changed:
+        print(f"{'stale' if args.check else 'wrote'} {path.relative_to(docs.ROOT)}")
+    if not changed:
+        print("every generated section is up to date")
+    return 1 if (args.check and changed) else 0
+
+
 def cmd_validate(args) -> int:
+    """``mr-cosim validate``: fmpy's validation of every FMU in a folder.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        0 if every FMU is clean, else 1.
+    """
     folder = Path(args.dir)
     if not folder.is_dir():
         print(f"mr-cosim validate: {folder}: no such folder (build the FMUs first: mr-cosim build)",
@@ -66,7 +115,20 @@ def cmd_validate(args) -> int:
 
 
 def progress_bars(desc: str, total: int):
-    """A tqdm bar for one run (shown on a terminal; tqdm stays quiet when stderr is not one)."""
+    """A tqdm bar for one run (shown on a terminal; tqdm stays quiet when stderr is not one).
+
+    Parameters
+    ----------
+    desc : str
+        What runs.
+    total : int
+        Steps of the run.
+
+    Returns
+    -------
+    callable
+        ``progress(k, n_steps)`` for :meth:`cosim.master.CoSimulation.run`.
+    """
     from tqdm import tqdm
 
     bar = tqdm(total=total, desc=desc, unit="step", unit_scale=True, leave=False, disable=None,
@@ -106,6 +168,18 @@ def _fmus_for(s, args):
 
 
 def cmd_run(args) -> int:
+    """``mr-cosim run``: one scenario; time histories (CSV) and a JSON record.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     from . import experiments, metrics
 
     s = _load_scenario(args.scenario, args.backend)
@@ -132,6 +206,18 @@ def cmd_run(args) -> int:
 
 
 def cmd_compare(args) -> int:
+    """``mr-cosim compare``: every strategy on El Centro and on random motion.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     from . import experiments
 
     s = _load_scenario(args.scenario, args.backend)
@@ -146,6 +232,18 @@ def cmd_compare(args) -> int:
 
 
 def cmd_hysteresis(args) -> int:
+    """``mr-cosim hysteresis``: the damper's force-velocity loops (the paper's Fig 3).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     from . import experiments
 
     out = Path(args.out) if args.out else DEFAULT_RESULTS / "hysteresis"
@@ -160,6 +258,18 @@ def cmd_hysteresis(args) -> int:
 
 
 def cmd_ssp(args) -> int:
+    """``mr-cosim ssp``: the scenario as an SSP 1.0 package.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     from . import experiments, ssp
 
     s = _load_scenario(args.scenario)
@@ -174,6 +284,18 @@ def cmd_ssp(args) -> int:
 
 
 def cmd_ensemble(args) -> int:
+    """``mr-cosim ensemble``: a Monte Carlo study on Dask.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     from tqdm import tqdm
 
     from . import ensemble
@@ -208,6 +330,18 @@ def cmd_ensemble(args) -> int:
 
 
 def cmd_tune(args) -> int:
+    """``mr-cosim tune``: a design study.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`make_parser`).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     import dataclasses
 
     from tqdm import tqdm
@@ -241,6 +375,18 @@ def cmd_tune(args) -> int:
 
 
 def cmd_identify(args) -> int:
+    """``mr-cosim identify``: fit a damper model to a measured record and write the results.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``data``, ``model``, ``out``, ``train_until``, ``columns``).
+
+    Returns
+    -------
+    int
+        The exit status (0).
+    """
     from . import identify
 
     out = Path(args.out) if args.out else DEFAULT_RESULTS / f"identify_{Path(args.data).stem}"
@@ -278,6 +424,12 @@ def _train_until(text: str) -> float:
 
 
 def make_parser() -> argparse.ArgumentParser:
+    """The command line of ``mr-cosim``, one sub-command per job.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
     parser = argparse.ArgumentParser(
         prog="mr-cosim",
         description="Adaptive semi-active MR-damper control as FMI 2.0 co-simulation FMUs.")
@@ -297,6 +449,11 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", nargs="?", default=str(fmu_build.DEFAULT_OUT_DIR),
                    help="folder with the FMUs (default: %(default)s)")
     p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("docs", help="write the generated sections of the documentation (FMU variable tables, "
+                                    "results and study tables, the native header's constants); --check: only compare")
+    p.add_argument("--check", action="store_true", help="write nothing; exit 1 if a section is stale")
+    p.set_defaults(func=cmd_docs)
 
     p = sub.add_parser("run", help="run one scenario (TOML); write the time histories (CSV) and a JSON summary")
     p.add_argument("scenario", nargs="?", help="scenario file (default: the default benchmark)")
@@ -372,6 +529,18 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """The ``mr-cosim`` command: parse, run, report a user error in one line.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status (2 for a ValueError, OSError or RuntimeError).
+    """
     args = make_parser().parse_args(argv)
     try:
         return args.func(args)

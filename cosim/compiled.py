@@ -109,7 +109,12 @@ class _Run(ctypes.Structure):
 # Building and loading the library
 # ---------------------------------------------------------------------------------------------
 def cache_dir() -> Path:
-    """Where the compiled libraries are kept (see the module docstring)."""
+    """Where the compiled libraries are kept (see the module docstring).
+
+    Returns
+    -------
+    Path
+    """
     if os.environ.get("MR_COSIM_CACHE"):
         return Path(os.environ["MR_COSIM_CACHE"])
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
@@ -162,7 +167,17 @@ def _compile(n_stories: int, dest: Path) -> None:
 
 
 def library_path(n_stories: int) -> Path:
-    """The cached library for ``n_stories`` (it may not exist yet)."""
+    """The cached library for ``n_stories`` (it may not exist yet).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    Path
+    """
     return cache_dir() / f"mrc_loop_n{n_stories}_{_digest(n_stories)}{_suffix()}"
 
 
@@ -174,6 +189,15 @@ def library(n_stories: int) -> ctypes.CDLL:
     """The loaded closed-loop library for ``n_stories`` stories, compiled first if needed.
 
     Raises RuntimeError if it cannot be compiled (no C compiler, a compiler error).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    ctypes.CDLL
     """
     from .build import check_stories
 
@@ -210,7 +234,12 @@ def library(n_stories: int) -> ctypes.CDLL:
 
 
 def unavailable_reason() -> str:
-    """Why the compiled backend cannot run here (empty when it can)."""
+    """Why the compiled backend cannot run here (empty when it can).
+
+    Returns
+    -------
+    str
+    """
     from . import native
 
     if native.c_compiler() is None:
@@ -219,7 +248,17 @@ def unavailable_reason() -> str:
 
 
 def available(n_stories: int = 3) -> bool:
-    """True if the closed loop for ``n_stories`` is compiled or can be (a C compiler is there)."""
+    """True if the closed loop for ``n_stories`` is compiled or can be (a C compiler is there).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    bool
+    """
     if n_stories in _LIBS:
         return True
     try:
@@ -277,7 +316,17 @@ def _same_as_numpy(address: int, n_stories: int) -> bool:
 
 
 def blas_source(n_stories: int = 3) -> str:
-    """How the closed loop computes its matrix-vector products (see the module docstring)."""
+    """How the closed loop computes its matrix-vector products (see the module docstring).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories of the library asked.
+
+    Returns
+    -------
+    str
+    """
     return _gemv(n_stories)[1]
 
 
@@ -292,7 +341,18 @@ def check_system(sim) -> None:
     compiled loop runs: the benchmark's instances (``structure``; ``structure`` + ``damper``;
     or all three) with the default connections, no input noise, the default sampled controller,
     and fixed inputs only where no instance drives them (``damper.voltage`` without a
-    controller, ``structure.damper_force`` without a damper)."""
+    controller, ``structure.damper_force`` without a damper).
+
+    Parameters
+    ----------
+    sim : CoSimulation
+        The system.
+
+    Raises
+    ------
+    ValueError
+        With the reason and the backend to use instead.
+    """
     from .master import default_connections, select_connections
 
     names = list(sim.models)
@@ -338,6 +398,19 @@ class PreparedRun:
     Made by :func:`prepare`; run by :func:`run_prepared` or :func:`run_batch`. ``names`` are the
     recorded columns, ``units`` the direct adapters that checked the parameters (their
     messages name the instance in errors).
+
+    Parameters
+    ----------
+    sim : CoSimulation
+        The system.
+    units : dict
+        Its direct adapters, parameters set.
+    names : list of str
+        The recorded columns.
+    n_steps, decimation : int
+        Steps and recording decimation.
+    ground : ndarray
+        The ground samples on the grid.
     """
 
     def __init__(self, sim, units: dict, names: list, n_steps: int, decimation: int, ground: np.ndarray):
@@ -396,24 +469,41 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
     Raises what the direct backend raises for the same system: ValueError for a bad record
     list, :class:`~cosim.fmi_host.FmuCallError` (``fmi2ExitInitializationMode``) for invalid
     parameters, and for a step size the controller rejects (``fmi2DoStep`` at t = 0).
+
+    Parameters
+    ----------
+    sim : CoSimulation
+        The system (backend ``compiled``).
+    duration_s : float
+        End time [s].
+    record : sequence of str, optional
+        Columns to record (as :meth:`CoSimulation.run`).
+    decimation : int
+        Record every n-th step.
+    numpy_blas : bool
+        Use numpy's BLAS for the products where it was found.
+
+    Returns
+    -------
+    PreparedRun
     """
     from fmus.controller import mr_controller_fmu as ctl_fmu
     from fmus.controller import mr_controller_laws as law
     from fmus.damper import mr_damper_models as dm
 
     from .direct import make_direct_unit
-    from .master import _count_steps
+    from .master import count_steps
 
     check_system(sim)
     if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
         raise ValueError(f"decimation = {decimation!r}: must be an integer >= 1")
     h = sim.step_size_s
     n = sim.n_stories
-    n_steps = _count_steps(duration_s, h)
-    ground = np.ascontiguousarray(np.asarray(sim._ground_samples(n_steps), dtype=float))
+    n_steps = count_steps(duration_s, h)
+    ground = np.ascontiguousarray(np.asarray(sim.ground_samples(n_steps), dtype=float))
     clock = [0.0]
     units = {name: make_direct_unit(model, name, n, clock) for name, model in sim.models.items()}
-    names = sim._record_names(units, record)
+    names = sim.record_names(units, record)
     run = PreparedRun(sim, units, names, n_steps, decimation, ground)
     r = run.struct
     for inst, unit in units.items():
@@ -448,11 +538,11 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
         cu = units["controller"]
         config = cu.checked_config()
         try:
-            law.validate_step_size(config, h)
+            ctl_fmu.check_step_size(config, h, n)
         except ValueError as exc:
             raise cu.step_error(0.0, f"step rejected: {exc}") from exc
         table = ctl_fmu.variable_table(n)
-        values = cu._param_values
+        values = cu.parameter_values
         real = np.array([float(values.get(s.name, s.start)) for s in table])
         ints = np.array([int(values.get(s.name, s.start)) if s.type == "Integer" else 0 for s in table],
                         dtype=np.intc)
@@ -523,7 +613,17 @@ def _finish(run: PreparedRun) -> np.ndarray:
 
 
 def run_prepared(run: PreparedRun) -> np.ndarray:
-    """Run one prepared system; the recorded data (rows x columns, ``run.names`` order)."""
+    """Run one prepared system; the recorded data (rows x columns, ``run.names`` order).
+
+    Parameters
+    ----------
+    run : PreparedRun
+        The prepared run.
+
+    Returns
+    -------
+    ndarray
+    """
     lib = library(run.struct.n)
     t0 = _time.perf_counter()
     rc = lib.mrc_run_one(ctypes.byref(run.struct))
@@ -539,6 +639,18 @@ def run_batch(runs: Sequence[PreparedRun], errors: str = "raise") -> list:
     All runs must have the same number of stories (one library). ``errors="raise"``: the first
     failed run's error is raised (after all have run); ``"return"``: a failed run's entry is
     its exception instead of its data.
+
+    Parameters
+    ----------
+    runs : sequence of PreparedRun
+        The systems.
+    errors : {"raise", "return"}
+        Raise the first failure, or return it in place of that run's data.
+
+    Returns
+    -------
+    list
+        Per run, its data (or its exception).
     """
     if errors not in ("raise", "return"):
         raise ValueError(f"errors = {errors!r}: must be 'raise' or 'return'")
@@ -574,7 +686,26 @@ def run_batch(runs: Sequence[PreparedRun], errors: str = "raise") -> list:
 
 def run_system(sim, duration_s: float, record: Optional[Sequence[str]], decimation: int,
                progress: Optional[Callable[[int, int], None]]) -> tuple:
-    """What :meth:`CoSimulation.run` needs from this backend: (names, data, wall seconds)."""
+    """What :meth:`CoSimulation.run` needs from this backend: (names, data, wall seconds).
+
+    Parameters
+    ----------
+    sim : CoSimulation
+        The system.
+    duration_s : float
+        End time [s].
+    record : sequence of str or None
+        Columns to record.
+    decimation : int
+        Record every n-th step.
+    progress : callable or None
+        ``progress(k, n_steps)``: called at the end (the loop runs in one call).
+
+    Returns
+    -------
+    tuple
+        ``(names, data, wall_s)``.
+    """
     run = prepare(sim, duration_s, record, decimation)
     sim.last_units = list(run.units.values())
     try:
@@ -588,15 +719,32 @@ def run_system(sim, duration_s: float, record: Optional[Sequence[str]], decimati
 
 
 def result_of(run: PreparedRun, data: np.ndarray):
-    """The :class:`~cosim.master.CoSimResult` of a prepared run from its recorded data."""
+    """The :class:`~cosim.master.CoSimResult` of a prepared run from its recorded data.
+
+    Parameters
+    ----------
+    run : PreparedRun
+        The prepared run.
+    data : ndarray
+        What the loop recorded.
+
+    Returns
+    -------
+    CoSimResult
+    """
     import datetime
 
     started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-    return run.sim._result(run.names, data, run.n_steps, run.decimation, started, run.wall_s, run.wall_s, {})
+    return run.sim.make_result(run.names, data, run.n_steps, run.decimation, started, run.wall_s, run.wall_s, {})
 
 
 def fallback_warning() -> str:
-    """The one line said when backend 'compiled' falls back to 'direct'."""
+    """The one line said when backend 'compiled' falls back to 'direct'.
+
+    Returns
+    -------
+    str
+    """
     return f"backend 'compiled' is not available ({unavailable_reason()}); running backend 'direct' instead"
 
 

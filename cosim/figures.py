@@ -39,6 +39,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 __all__ = [
+    "new_figure",
+    "save_figure",
     "DPI",
     "FIG5_SIZE_IN",
     "LOOPS_SIZE_IN",
@@ -67,7 +69,18 @@ CONVERGENCE_SIZE_IN = (10.0, 3.2)
 
 
 def time_histories_size_in(n_floors: int) -> tuple[float, float]:
-    """Default size of :func:`time_histories` [in]: 10 wide, 1 + 2 per floor high."""
+    """Default size of :func:`time_histories` [in]: 10 wide, 1 + 2 per floor high.
+
+    Parameters
+    ----------
+    n_floors : int
+        Floors (subplots).
+
+    Returns
+    -------
+    tuple of float
+        ``(width, height)`` [in].
+    """
     return (10.0, 1.0 + 2.0 * n_floors)
 
 
@@ -83,7 +96,20 @@ def _check_path(path) -> Path:
     return p
 
 
-def _new_figure(figsize, dpi):
+def new_figure(figsize, dpi):
+    """A matplotlib figure with the Agg canvas, size and resolution checked.
+
+    Parameters
+    ----------
+    figsize : tuple of float
+        Width and height [in], finite and > 0.
+    dpi : float
+        Resolution [dots per inch], finite and > 0.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     w, h = (float(v) for v in figsize)
     if not (math.isfinite(w) and math.isfinite(h) and w > 0 and h > 0):
         raise ValueError(f"figsize = {figsize!r} in: both must be finite and > 0")
@@ -95,7 +121,21 @@ def _new_figure(figsize, dpi):
     return fig
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
+    """Write ``fig`` as PNG at its own resolution (the folder is created).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : Path
+        Destination file.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, format="png", dpi=fig.dpi)
     return path
@@ -182,7 +222,7 @@ def fig5_bars(results: Mapping[str, Mapping], path, title: str, *, figsize=None,
                                  f"must have {n_floors}, as the first strategy")
             values[name, key] = arr
 
-    fig = _new_figure(figsize or FIG5_SIZE_IN, dpi)
+    fig = new_figure(figsize or FIG5_SIZE_IN, dpi)
     axes = fig.subplots(1, 2)
     names = list(results)
     n_s = len(names)
@@ -203,7 +243,7 @@ def fig5_bars(results: Mapping[str, Mapping], path, title: str, *, figsize=None,
     if title:
         fig.suptitle(title)
     _outside_legend(fig)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _strategy_colors(names):
@@ -236,6 +276,11 @@ def time_histories(times, series: Mapping[str, np.ndarray], path, title: str, yl
         Label of every y axis, with its unit, e.g. ``"absolute acceleration [m/s²]"``.
     figsize, dpi
         Size [in] (default :func:`time_histories_size_in`) and resolution.
+
+    Returns
+    -------
+    Path
+        The PNG written.
     """
     path = _check_path(path)
     _nonempty("series", series)
@@ -257,7 +302,7 @@ def time_histories(times, series: Mapping[str, np.ndarray], path, title: str, yl
                              "as the first strategy")
         data[name] = (t, y)
 
-    fig = _new_figure(figsize or time_histories_size_in(n_floors), dpi)
+    fig = new_figure(figsize or time_histories_size_in(n_floors), dpi)
     axes = np.atleast_1d(fig.subplots(n_floors, 1, sharex=True, squeeze=False)[:, 0])
     colors = _strategy_colors(list(series))
     for row, ax in enumerate(axes):
@@ -271,7 +316,7 @@ def time_histories(times, series: Mapping[str, np.ndarray], path, title: str, yl
     if title:
         fig.suptitle(title)
     _outside_legend(fig)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -303,6 +348,11 @@ def parameter_convergence(time, estimates: Mapping[str, np.ndarray],
     title, figsize, dpi
         Figure title, size [in] (default :data:`CONVERGENCE_SIZE_IN` per panel row) and
         resolution.
+
+    Returns
+    -------
+    Path
+        The PNG written.
     """
     path = _check_path(path)
     _nonempty("estimates", estimates)
@@ -333,7 +383,7 @@ def parameter_convergence(time, estimates: Mapping[str, np.ndarray],
 
     n_rows = len(groups)
     default = (CONVERGENCE_SIZE_IN[0], 0.8 + CONVERGENCE_SIZE_IN[1] * n_rows)
-    fig = _new_figure(figsize or default, dpi)
+    fig = new_figure(figsize or default, dpi)
     axes = fig.subplots(n_rows, 1, sharex=True, squeeze=False)[:, 0]
     for ax, (group, lines) in zip(axes, groups.items()):
         for short, ratio, ref_kind in lines:
@@ -350,7 +400,7 @@ def parameter_convergence(time, estimates: Mapping[str, np.ndarray],
     axes[-1].set_xlabel("time [s]")
     if title:
         fig.suptitle(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -389,6 +439,11 @@ def force_velocity_loops(loops, path, title: str, predicted=None, *, figsize=Non
         Must have as many loops as ``loops``. None: one panel.
     figsize, dpi
         Size [in] (default :data:`LOOPS_SIZE_IN`, or 7.2 x 4.8 for one panel) and resolution.
+
+    Returns
+    -------
+    Path
+        The PNG written.
     """
     path = _check_path(path)
     measured = _loops("loops", loops)
@@ -398,7 +453,7 @@ def force_velocity_loops(loops, path, title: str, predicted=None, *, figsize=Non
                          "measured loop")
     n_panels = 1 if model is None else 2
     default = LOOPS_SIZE_IN if n_panels == 2 else (7.2, LOOPS_SIZE_IN[1])
-    fig = _new_figure(figsize or default, dpi)
+    fig = new_figure(figsize or default, dpi)
     axes = fig.subplots(1, n_panels, sharex=True, sharey=True, squeeze=False)[0]
     colors = list(_strategy_colors(range(len(measured))).values())  # by index: labels may repeat
 
@@ -424,7 +479,7 @@ def force_velocity_loops(loops, path, title: str, predicted=None, *, figsize=Non
     if title:
         fig.suptitle(title)
     _outside_legend(fig)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 IDENTIFICATION_SIZE_IN = (13.0, 7.5)
@@ -464,7 +519,7 @@ def identification_loops(time_s, displacement_m, velocity_m_per_s, measured_N, p
     fp = _array("predicted_N", predicted_N, 1, n)
     if isinstance(n_fit, bool) or not isinstance(n_fit, numbers.Integral) or not 0 < n_fit < n:
         raise ValueError(f"n_fit = {n_fit!r}: must be an integer with 0 < n_fit < {n}")
-    fig = _new_figure(figsize or IDENTIFICATION_SIZE_IN, dpi)
+    fig = new_figure(figsize or IDENTIFICATION_SIZE_IN, dpi)
     axes = fig.subplots(2, 3, squeeze=False)
     for row, (name, sl) in enumerate((("fit window", slice(0, n_fit)), ("held out", slice(n_fit, n)))):
         tw = t[sl]
@@ -490,4 +545,4 @@ def identification_loops(time_s, displacement_m, velocity_m_per_s, measured_N, p
     if title:
         fig.suptitle(title)
     _outside_legend(fig)
-    return _save(fig, path)
+    return save_figure(fig, path)

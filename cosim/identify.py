@@ -118,7 +118,19 @@ class IdentifyError(ValueError):
 # ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ColumnSpec:
-    """Where one signal is in the file: ``column`` (header name), ``unit`` and its SI ``factor``."""
+    """Where one signal is in the file.
+
+    Attributes
+    ----------
+    signal : str
+        The signal: ``time``, ``displacement``, ``velocity``, ``voltage`` or ``force``.
+    column : str
+        Its header name in the file.
+    unit : str
+        The file's unit (e.g. ``cm/s``).
+    factor : float
+        SI value = file value x ``factor``.
+    """
 
     signal: str
     column: str

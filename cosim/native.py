@@ -31,8 +31,10 @@ from typing import Optional, Sequence
 from xml.sax.saxutils import quoteattr
 
 import fmus
-from fmus import _fmu_support as fmi
+from fmus import fmu_support as fmi
+from fmus.constants import DEFAULT_STEP_S
 from fmus.controller import mr_controller_fmu as ctl
+from fmus.controller import mr_controller_laws as law
 
 MODEL_IDENTIFIER = "MRControllerNative"
 NATIVE_DIR = Path(fmus.__file__).resolve().parent / "controller_native"
@@ -85,7 +87,18 @@ def _table(n_stories: int) -> list:
 
 
 def source_digest(n_stories: int) -> str:
-    """Hash of everything the binary is built from (sources, headers, variable table)."""
+    """Hash of everything the binary is built from (sources, headers, variable table).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    str
+        Hex digest.
+    """
     digest = hashlib.sha256()
     for folder in ("src", "include"):
         for path in sorted((NATIVE_DIR / folder).glob("*.[ch]")):
@@ -98,12 +111,33 @@ def source_digest(n_stories: int) -> str:
 
 
 def guid(n_stories: int) -> str:
-    """A GUID that changes whenever the sources or the interface change (FMI 2.0 sec 2.2.1)."""
+    """A GUID that changes whenever the sources or the interface change (FMI 2.0 sec 2.2.1).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    str
+    """
     return "{" + str(uuid.UUID(source_digest(n_stories)[:32])) + "}"
 
 
 def model_header(n_stories: int) -> str:
-    """``mrc_model.h``: the variable table as C data, for ``fmi2_mrcontroller.c``."""
+    """``mrc_model.h``: the variable table as C data, for ``fmi2_mrcontroller.c``.
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    str
+        The C text.
+    """
     table = _table(n_stories)
     index = {s.name: i for i, s in enumerate(table)}
     n_inputs = sum(1 for s in table if s.causality == "input")
@@ -181,7 +215,18 @@ def _initial_dependencies(name: str, index: dict) -> list:
 
 
 def model_description(n_stories: int) -> str:
-    """``modelDescription.xml`` of MRControllerNative.fmu, from the Python build's table."""
+    """``modelDescription.xml`` of MRControllerNative.fmu, from the Python build's table.
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    str
+        The XML text.
+    """
     table = _table(n_stories)
     index = {s.name: i for i, s in enumerate(table)}
     q = quoteattr
@@ -210,7 +255,7 @@ def model_description(n_stories: int) -> str:
             '    <Category name="logStatusError" description="Illegal calls, invalid parameters"/>',
             '    <Category name="logStatusFatal" description="Unrecoverable errors"/>',
             '  </LogCategories>',
-            f'  <DefaultExperiment startTime="0.0" stepSize="{ctl.DEFAULT_STEP_S!r}"/>',
+            f'  <DefaultExperiment startTime="0.0" stepSize="{DEFAULT_STEP_S!r}"/>',
             '  <ModelVariables>']
     for i, s in enumerate(table):
         variability = s.variability.name
@@ -245,15 +290,78 @@ def model_description(n_stories: int) -> str:
 
 
 def c_compiler() -> Optional[str]:
-    """The machine's C compiler (``$CC``, else cc or gcc), or None."""
+    """The machine's C compiler (``$CC``, else cc or gcc), or None.
+
+    Returns
+    -------
+    str or None
+    """
     for candidate in (os.environ.get("CC"), "cc", "gcc"):
         if candidate and shutil.which(candidate):
             return shutil.which(candidate)
     return None
 
 
+def law_constants() -> str:
+    """The constants of ``mrc_law.h`` that the Python law defines: the strategy codes and the
+    identification test's design step, amplitude and frequency.
+
+    Returns
+    -------
+    str
+        C ``#define`` lines (doubles written as Python's shortest round-trip repr, which a C
+        compiler reads back to the same double).
+    """
+    lines = [f"/* from fmus/controller/mr_controller_laws.py: STRATEGIES and the constants of"
+             f" balanced_coordinate_scale */"]
+    for name, code in law.STRATEGIES.items():
+        lines.append(f"#define MRC_STRATEGY_{name.upper().replace('-', '_')} {code}")
+    lines.append(f"#define MRC_STRATEGY_DEFAULT {law.ControllerConfig.strategy}")
+    for macro, value in (("MRC_DESIGN_STEP_S", law.DESIGN_STEP_S),
+                         ("MRC_BALANCE_AMPLITUDE_M", law.BALANCE_AMPLITUDE_M),
+                         ("MRC_BALANCE_FREQUENCY_HZ", law.BALANCE_FREQUENCY_HZ)):
+        lines.append(f"#define {macro} {float(value)!r}")
+    return "\n".join(lines) + "\n"
+
+
+def update_law_header(check: bool = False) -> bool:
+    """Write :func:`law_constants` into the generated block of ``src/mrc_law.h``.
+
+    Parameters
+    ----------
+    check : bool
+        Only compare; write nothing.
+
+    Returns
+    -------
+    bool
+        True if the header was (or, with ``check``, would be) changed.
+    """
+    from .generated import replace_block
+
+    path = NATIVE_DIR / "src" / "mrc_law.h"
+    old = path.read_text(encoding="utf-8")
+    new = replace_block(old, "law constants", law_constants(), style="c")
+    if new != old and not check:
+        path.write_text(new, encoding="utf-8")
+    return new != old
+
+
 def write_sources(dest: Path, n_stories: int) -> list[Path]:
-    """Copy the C sources and headers and write the generated ``mrc_model.h`` into ``dest``."""
+    """Copy the C sources and headers and write the generated ``mrc_model.h`` into ``dest``.
+
+    Parameters
+    ----------
+    dest : Path
+        Destination folder (created).
+    n_stories : int
+        Stories.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
     dest.mkdir(parents=True, exist_ok=True)
     written = []
     for name in SOURCE_FILES + HEADER_FILES:
@@ -270,7 +378,26 @@ def compile_shared_library(sources_dir: Path, out: Path, compiler: Optional[str]
     """Compile the FMU's sources into one shared library ``out``; raise RuntimeError with the
     compiler's messages if it fails (or, with ``warnings_as_errors``, if it warns: the sources
     are warning-free with gcc 12 at -Wall -Wextra -pedantic, tested; another compiler's
-    warnings are passed on as a Python warning)."""
+    warnings are passed on as a Python warning).
+
+    Parameters
+    ----------
+    sources_dir : Path
+        The folder :func:`write_sources` filled.
+    out : Path
+        The library to write.
+    compiler : str, optional
+        Default: :func:`c_compiler`.
+    extra_flags : sequence of str
+        Flags after :data:`CFLAGS`.
+    warnings_as_errors : bool
+        Add ``-Werror``.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
     cc = compiler or c_compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (set CC or install gcc): MRControllerNative.fmu "
@@ -302,6 +429,20 @@ def build_native_fmu(out_dir: Path | str = Path("build") / "fmus", n_stories: in
 
     ``win64``: True requires the mingw-w64 cross compiler, None adds the win64 binary when the
     compiler is installed, False never.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Destination folder.
+    n_stories : int
+        Stories (fixed in the FMU).
+    win64 : bool, optional
+        True: require the win64 binary; False: none; None: where the cross compiler is found.
+
+    Returns
+    -------
+    Path
+        The FMU written.
     """
     from .build import check_stories
 

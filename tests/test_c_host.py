@@ -2,7 +2,7 @@
 
 The pythonfmu FMUs run with libpython preloaded, as the README tells a C tool's user. Each run
 is a subprocess and must exit with status 0: pythonfmu 0.7.0's export library corrupts the heap
-at process exit in such a host (``fmus._fmu_support.hook_interpreter_shutdown`` works around
+at process exit in such a host (``fmus.fmu_support.hook_interpreter_shutdown`` works around
 it, the valgrind test below shows the bug with the workaround off). Outputs are compared with
 an independent host, fmpy in this Python process, fed the inputs the C host printed (%.17g:
 every double exactly): the same Python code on the same numpy, so they must be bit-identical.
@@ -28,7 +28,7 @@ from fmpy import extract, read_model_description
 
 from cosim import native
 from cosim.fmi_host import FmuInstance
-from fmus._fmu_support import NO_EXIT_HOOK_ENV
+from fmus.fmu_support import NO_EXIT_HOOK_ENV
 
 HARNESS_SRC = Path(__file__).parent / "c" / "fmi2_cs_harness.c"
 H = 1e-3

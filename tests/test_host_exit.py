@@ -1,6 +1,6 @@
 """Regression test for the pythonfmu 0.7.0 use-after-free at process exit in a Python host (see
 ``cosim.fmi_host.release_pythonfmu_state`` and, inside the FMUs,
-``fmus._fmu_support.hook_interpreter_shutdown``): valgrind sees it deterministically. The C-host
+``fmus.fmu_support.hook_interpreter_shutdown``): valgrind sees it deterministically. The C-host
 side is tests/test_c_host.py."""
 
 import os
@@ -65,7 +65,7 @@ MAPPED = textwrap.dedent("""
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/maps")
 def test_python_host_still_unloads_the_fmu_libraries(fmu_paths, tmp_path):
-    """The FMUs' exit hook (``fmus._fmu_support.hook_interpreter_shutdown``) pins the library
+    """The FMUs' exit hook (``fmus.fmu_support.hook_interpreter_shutdown``) pins the library
     in memory, which only a C host needs: in a Python host, copies that fmpy frees are unloaded
     as before (glibc keeps the first, for its unique symbols), so a process that runs many
     simulations from freshly extracted FMUs does not keep every copy mapped."""

@@ -13,14 +13,18 @@ of ``t_k+1``, as our master's own ground source provides it.
 
 from pythonfmu import Fmi2Slave
 
-from fmus import _fmu_support as fmi
+from fmus import fmu_support as fmi
 from fmus.ground import ground_table as gt
 
-DEFAULT_STEP_S = 1e-3
 
 
 def variable_table() -> list:
-    """The FMU's variables, in value-reference order (the one place each is described)."""
+    """The FMU's variables, in value-reference order (the one place each is described).
+
+    Returns
+    -------
+    list of VarSpec
+    """
     V = fmi.VarSpec
     return [
         V("acceleration", "output", "m/s2",
@@ -112,4 +116,4 @@ class GroundTable(Fmi2Slave):
 
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})
-        return fmi.finish_model_description(root, self.table, DEFAULT_STEP_S)
+        return fmi.finish_model_description(root, self.table, fmi.DEFAULT_STEP_S)

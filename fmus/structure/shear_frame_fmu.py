@@ -9,14 +9,23 @@ import functools
 
 from pythonfmu import Fmi2Slave
 
-from fmus import _fmu_support as fmi
+from fmus import fmu_support as fmi
 from fmus.structure import shear_frame_models as sfm
 
-DEFAULT_STEP_S = 1e-3
 
 
 def variable_table(n_stories: int) -> list:
-    """The FMU's variables, in value-reference order (the one place each is described)."""
+    """The FMU's variables, in value-reference order (the one place each is described).
+
+    Parameters
+    ----------
+    n_stories : int
+        Stories of the FMU.
+
+    Returns
+    -------
+    list of VarSpec
+    """
     return list(_variable_table(n_stories))
 
 
@@ -131,4 +140,4 @@ class ShearFrame(Fmi2Slave):
 
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})
-        return fmi.finish_model_description(root, self.table, DEFAULT_STEP_S)
+        return fmi.finish_model_description(root, self.table, fmi.DEFAULT_STEP_S)
