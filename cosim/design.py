@@ -40,7 +40,8 @@ TRAINING_MOTIONS = (("El Centro", {"source": "elcentro"}), ("random", dict(ex.RA
 @dataclass(frozen=True)
 class Evaluation:
     """One parameter set's result: ``score`` (see the module docstring; ``inf`` if a run
-    failed), per motion ``{label: {"peak": [ratio per floor], "rms": [...], "peak_force_N",
+    failed), per motion ``{label: {"peak": [ratio per floor], "rms": [...], "J2" (peak floor
+    acceleration over the uncontrolled one, :data:`cosim.metrics.CRITERIA`), "peak_force_N",
     "variation_per_s", "at_bound", "force_nrmse"}}`` (the last three:
     :func:`identification_diagnostics`) and ``error`` (the first failed run's message, else "")."""
 
@@ -172,7 +173,7 @@ def evaluate_many(base: sc.Scenario, strategy: str, parameter_sets: Sequence[Map
             pu, ru = refs[label]
             pr = [p / q for p, q in zip(peaks, pu)]
             rr = [p / q for p, q in zip(rms, ru)]
-            per[label] = {"peak": pr, "rms": rr,
+            per[label] = {"peak": pr, "rms": rr, "J2": max(peaks) / max(pu),
                           "peak_force_N": float(np.max(np.abs(np.asarray(result["damper.force"])))),
                           **identification_diagnostics(result, lower, upper)}
             total += (sum(pr) / n + sum(rr) / n) / 2.0

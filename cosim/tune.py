@@ -21,12 +21,17 @@ damper force exceeds it on a training motion scores ``PENALTY`` plus the relativ
 does an adaptive design whose damper estimates do not settle on ``settle_motion``
 (:func:`cosim.design.identification_diagnostics`: total variation of log10(estimate) per second
 after 2 s above ``max_variation_per_s``, or at a projection bound more than ``max_time_at_bound``
-of the time). A run that fails (e.g. a parameter set the controller refuses) scores
-``PENALTY`` + 1.
+of the time), or that misses the targets on ``target_motion`` (a [[train]] label: J2, the peak
+floor acceleration over the uncontrolled one, above ``max_J2``, or the mean over floors of the RMS
+ratio above ``max_rms_ratio``). These adaptive-only constraints can only handicap the adaptive
+designs against the others, never favour them. A run that fails (e.g. a parameter set the
+controller refuses) scores ``PENALTY`` + 1. A motion's ``window_s`` runs it for that long (a
+record's free vibration after its end counted).
 
 Guard against over-fitting: the optimizer sees only the training motions. The validation
 motions choose among the defaults and the best training design at ``candidates`` evenly spaced
-points of the optimization (early stopping, :func:`candidates`); the test motions are scored only
+points of the optimization (early stopping, :func:`candidates`), among those of them that meet
+the training constraints where any does; the test motions are scored only
 for the chosen designs and the defaults, and no choice looks at them.
 
 Output (``--out DIR``, default ``results/tune_<name>``): ``evaluations.jsonl`` (a header with the
@@ -53,6 +58,9 @@ and the key, before anything is written)::
     settle_motion = ""          # a [[train]] label: there the estimates of every adaptive design
     max_variation_per_s = 0.0   #   must settle: total variation of log10(estimate) per second after
     max_time_at_bound = 0.0     #   2 s at most this (> 0), at a projection bound at most this fraction
+    target_motion = ""          # a [[train]] label: there every adaptive design must reach
+    max_J2 = 0.0                #   J2 at most this (> 0) and the mean RMS ratio over floors at
+    max_rms_ratio = 0.0         #   most this (> 0)
     strategies = ["passive", "clipped-optimal", "adaptive"]   # or labels of [designs]
     ensemble = ""               # an ensemble spec (name or path): its sampled plants and motions
     ensemble_samples = 40       #   held out too, scored like the test motions (default: its samples)
@@ -147,6 +155,9 @@ class StudySpec:
     settle_motion: str      # a training motion's label: the adaptive designs' estimates must settle there
     max_variation_per_s: float
     max_time_at_bound: float
+    target_motion: str      # a training motion's label: the adaptive designs must reach the targets there
+    max_J2: float
+    max_rms_ratio: float
     strategies: tuple   # design labels: a strategy name, or a label of [designs]
     train: tuple        # ((label, {ground_motion changes}), ...)
     validation: tuple
@@ -259,19 +270,25 @@ def _motions(where, raw, base: sc.Scenario, base_dir: str) -> tuple:
     fields = {f.name for f in dataclasses.fields(sc.GroundMotionSpec)}
     for k, m in enumerate(raw, start=1):
         w = f"{where} {k}"
-        _keys(w, m, fields | {"label"})
+        _keys(w, m, fields | {"label", "window_s"})
         label = m.get("label")
         if not isinstance(label, str) or not label:
             raise _fail(w, "label", label, "expected a non-empty string")
-        changes = {key: v for key, v in m.items() if key != "label"}
+        changes = {key: v for key, v in m.items() if key not in ("label", "window_s")}
         if "path" in changes:
             changes["path"] = str(Path(base_dir) / changes["path"])
+        window = m.get("window_s")
+        if window is not None and (isinstance(window, bool) or not isinstance(window, (int, float))
+                                   or not (math.isfinite(window) and window > 0)):
+            raise _fail(w, "window_s", window, "expected a finite number of seconds > 0")
         try:
             s = sc.validate(sc.Scenario().replace(ground_motion=changes), w)
             sc.ground_motion(s)
         except (sc.ScenarioError, ValueError, OSError) as exc:
             raise StudyError(f"{w}: {exc}") from None
         labels.append(label)
+        if window is not None:  # scenario sections (cosim.design), the run's length among them
+            changes = {"ground_motion": changes, "simulation": {"duration_s": float(window)}}
         out.append((label, changes))
     if len(set(labels)) != len(labels):
         raise _fail(where, "label", labels, "labels must differ")
@@ -284,6 +301,7 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
     _keys(w, data, {"name", "seed", "budget", "population", "candidates", "scenario", "objective",
                     "max_peak_force_N", "strategies", "designs", "train", "validation", "test", "space",
                     "ensemble", "ensemble_samples", "settle_motion", "max_variation_per_s", "max_time_at_bound",
+                    "target_motion", "max_J2", "max_rms_ratio",
                     "controller_defaults"})
     name = data.get("name", name)
     if not isinstance(name, str) or not name:
@@ -302,12 +320,13 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
     if isinstance(force, bool) or not isinstance(force, (int, float)) or not (math.isfinite(force) and force >= 0):
         raise _fail(w, "max_peak_force_N", force, "expected a finite number >= 0 (0: no constraint)")
     limits = {}
-    for key in ("max_variation_per_s", "max_time_at_bound"):
+    for key in ("max_variation_per_s", "max_time_at_bound", "max_J2", "max_rms_ratio"):
         v = data.get(key, 0.0)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
             raise _fail(w, key, v, "expected a finite number >= 0 (0: no constraint)")
         limits[key] = float(v)
     settle = data.get("settle_motion", "")
+    target = data.get("target_motion", "")
     base_ref = data.get("scenario", "default")
     if not isinstance(base_ref, str):
         raise _fail(w, "scenario", base_ref, "expected a scenario name or path")
@@ -347,9 +366,10 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
         raise _fail(w, "strategies", strategies, f"expected distinct entries of {sorted(labels)} (strategies, "
                                                  "or labels of [designs])")
     motions = {phase: _motions(f"{w} [[{phase}]]", data.get(phase), base, base_dir) for phase in _PHASES[:3]}
-    if settle and settle not in [label for label, _ in motions["train"]]:
-        raise _fail(w, "settle_motion", settle, f"expected the label of a [[train]] motion "
-                                                f"{[label for label, _ in motions['train']]}")
+    for key, value in (("settle_motion", settle), ("target_motion", target)):
+        if value and value not in [label for label, _ in motions["train"]]:
+            raise _fail(w, key, value, f"expected the label of a [[train]] motion "
+                                       f"{[label for label, _ in motions['train']]}")
     ens_ref = data.get("ensemble", "")
     ensemble_cases = ()
     if ens_ref:
@@ -376,7 +396,7 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
         spaces.append((strategy, tuple(_dimension(ws, k, v, known) for k, v in table.items())))
     return StudySpec(name=name, seed=seed, budget=budget, population=population, candidates=candidates,
                      base=base, base_name=base_ref, objective=objective, max_peak_force_N=float(force),
-                     settle_motion=settle, **limits,
+                     settle_motion=settle, target_motion=target, **limits,
                      strategies=tuple(strategies), train=motions["train"], validation=motions["validation"],
                      test=motions["test"], spaces=tuple(spaces), designs=tuple(designs), ensemble=ensemble_cases,
                      ensemble_name=ens_ref, origin=origin)
@@ -423,6 +443,12 @@ def score_of(spec: StudySpec, ev: "design.Evaluation", label: str = "") -> float
                 excess += m["variation_per_s"] / spec.max_variation_per_s - 1.0
             if spec.max_time_at_bound > 0 and m["at_bound"] > spec.max_time_at_bound:
                 excess += m["at_bound"] / spec.max_time_at_bound - 1.0
+        if motion == spec.target_motion and spec.strategy_of(label) == "adaptive":
+            rms = sum(m["rms"]) / len(m["rms"])
+            if spec.max_J2 > 0 and m["J2"] > spec.max_J2:
+                excess += m["J2"] / spec.max_J2 - 1.0
+            if spec.max_rms_ratio > 0 and rms > spec.max_rms_ratio:
+                excess += rms / spec.max_rms_ratio - 1.0
     value = sum(parts) / len(parts)
     return PENALTY + excess if excess > 0 else value
 
@@ -566,7 +592,9 @@ def run_study(spec: StudySpec, out_dir, *, scheduler: Optional[str] = None, work
                                spec.budget, spec.population, spec.seed)
                 cands = candidates(spec, strategy, rows)
                 val = ev.run(strategy, "validation", cands)
-                best = min(range(len(cands)), key=lambda i: (val[i]["score"], i))
+                train_scores = [r["score"] for r in ev.run(strategy, "train", cands)]
+                meets = [i for i in range(len(cands)) if train_scores[i] < PENALTY] or list(range(len(cands)))
+                best = min(meets, key=lambda i: (val[i]["score"], i))  # among those meeting the constraints
                 chosen = cands[best]
                 entry = {"dimensions": [d.name for d in dims], "optimizer_best": res,
                          "candidates": [{"x": x, "train": ev.run(strategy, "train", [x])[0]["score"],

@@ -54,7 +54,8 @@ RECORD = ("structure.velocity[1]", "damper.force", "controller.voltage")
 
 
 def benchmark_runs() -> list:
-    """[(label, velocity, voltage, force)] of every training motion x policy."""
+    """[(label, velocity, voltage, force)] of every training motion x policy (each motion over its
+    record's length: the study's 8 s window for El Centro came after the preset was fitted)."""
     from fmus.controller import mr_controller_fmu, mr_controller_laws
 
     study = tune.load_study("default")
@@ -67,7 +68,7 @@ def benchmark_runs() -> list:
             s = sc.Scenario().replace(simulation={"backend": "compiled", "outputs": RECORD},
                                       controller={"strategy": strategy, "parameters": hand,
                                                   "passive_voltage_V": volt if volt is not None else 1.0},
-                                      ground_motion=motion)
+                                      ground_motion=motion.get("ground_motion", motion))
             result, _ = ex.run_scenario(sc.validate(s), {})
             runs.append((f"{motion_label}, {label}", np.asarray(result["structure.velocity[1]"]),
                          np.asarray(result["controller.voltage"]), np.asarray(result["damper.force"])))

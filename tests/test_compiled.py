@@ -165,7 +165,8 @@ def _errors(s: sc.Scenario):
     {"damper": {"parameters": {"boucwen.A": 0.0}}},
     {"damper": {"preset": "lugre_fit_spencer", "parameters": {"lugre.a0": -1.0}}},
     {"controller": {"strategy": "clipped-optimal", "parameters": {"lqg.disp_noise_intensity": 1e-300}}},
-    {"simulation": {"step_s": 0.05}},  # h kappa = 253 N s/kg > 2 m1_min: the controller rejects the step
+    {"simulation": {"step_s": 0.05}, "controller": {"parameters": {"reference.kappa": 5000.0}}},
+    # h kappa = 250 N s/kg > 2 m1_min: the controller rejects the step
     {"ground_motion": {"amplitude_scale": 1e9}},  # Bouc-Wen: more RK4 sub-steps than allowed
     {"damper": {"preset": "lugre_fit_spencer"}, "ground_motion": {"amplitude_scale": 1e307}},  # overflow
 ], ids=["zeta", "a0-initial", "boucwen-A", "lugre-a0", "lqg", "step", "too-fast", "overflow"])

@@ -105,6 +105,10 @@ def test_a_planted_optimum_is_found_with_the_exact_budget():
     ("budget = 16", "budget = 8", "budget"),
     ("population = 8", "population = 4", "population"),  # differential evolution needs 5 at least
     ('strategies = ["passive", "adaptive"]', 'strategies = ["passive", "fuzzy"]', "strategies"),
+    ("candidates = 2", 'candidates = 2\ntarget_motion = "noise 9"', "target_motion"),
+    ("candidates = 2", "candidates = 2\nmax_J2 = -0.3", "max_J2"),
+    ("candidates = 2", 'candidates = 2\nmax_rms_ratio = "low"', "max_rms_ratio"),
+    ('label = "noise 1"', 'label = "noise 1"\nwindow_s = 0.0', "window_s"),
 ])
 def test_bad_spec_is_a_one_line_error_naming_file_and_key_and_writes_nothing(tmp_path, old, new, key, capsys):
     text = textwrap.dedent(TINY)
@@ -132,6 +136,31 @@ def test_shipped_study_loads_and_searches_wide_spaces():
     labels = {p: [m[0] for m in spec.motions(p)] for p in ("train", "validation", "test")}
     assert not set(labels["train"]) & (set(labels["validation"]) | set(labels["test"]))
     assert {"Taft 1952", "Loma Prieta 1989", "Chi-Chi 1999", "Northridge 1994"} <= set(labels["test"])
+
+
+@needs_compiler
+def test_targets_on_a_windowed_training_motion_penalise_only_adaptive_designs(tmp_path):
+    """J2 as the evaluation records it equals the benchmark criterion of cosim.metrics (a second
+    implementation) on the same run; a design above max_J2 scores PENALTY plus its relative
+    excess (the closed form of the penalty), and only when it is an adaptive design."""
+    from cosim import design, metrics
+
+    text = textwrap.dedent(TINY).replace('label = "noise 1"', 'label = "noise 1"\nwindow_s = 2.0')
+    text = text.replace("candidates = 2", 'candidates = 2\ntarget_motion = "noise 1"\nmax_J2 = 0.05')
+    spec = tune.load_study(write(tmp_path, text))
+    (label, motion), = spec.train
+    assert motion["simulation"] == {"duration_s": 2.0}  # the window: 2 s of a 1.5 s motion
+    ev = design.evaluate(spec.base, "adaptive", {}, spec.train)
+    j2 = ev.motions[label]["J2"]
+    s = spec.base.replace(ground_motion=motion["ground_motion"], simulation=motion["simulation"])
+    result, r = ex.run_scenario(s, {})
+    u = ex.run_scenario(s.replace(damper={"enabled": False}), {})[1]
+    assert result.time[-1] == pytest.approx(2.0)
+    assert j2 == pytest.approx(metrics.benchmark_criteria(r, u)["J2"], rel=1e-12)  # the same samples
+    assert j2 > 0.05  # a 2 % floor acceleration is out of reach: the constraint bites
+    assert tune.score_of(spec, ev, "adaptive") == pytest.approx(tune.PENALTY + j2 / 0.05 - 1.0, rel=1e-12)
+    passive = design.evaluate(spec.base, "passive", {}, spec.train)
+    assert tune.score_of(spec, passive, "passive") < tune.PENALTY  # not an adaptive design
 
 
 # -- a tiny study ------------------------------------------------------------------------------------------

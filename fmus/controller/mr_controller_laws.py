@@ -123,32 +123,32 @@ _FIRST_MODE_RAD_PER_S = float(2.0 * math.pi * sfm.natural_frequencies_hz(_NOMINA
 #: The tuned defaults of the adaptive and clipped-optimal strategies: the designs chosen by the
 #: design study ``mr-cosim tune default`` (cosim/data/studies/default.toml: differential evolution
 #: with equal budgets for every strategy on El Centro and band-limited noise, the choice made on
-#: held-out validation motions, the adaptive designs' estimates required to settle; results in
-#: docs/study/). The values are the study's ``best_parameters.toml``, digit for digit
+#: held-out validation motions, the adaptive designs' estimates required to settle and their El
+#: Centro 8 s responses to reach J2 <= 0.295 and an RMS ratio <= 0.1545; results in docs/study/). The values are the study's ``best_parameters.toml``, digit for digit
 #: (tests/test_tune.py holds them equal).
 TUNED_ADAPTIVE = {
-    "zeta": 0.02488782510306076,
-    "omega_rad_per_s": 7.475773994597332,
-    "kappa_N_s_per_m": 5063.612526860988,
-    "P_diag": (2297400.8423679187, 746425.5336853367, 0.04885965333160938, 0.00398854312911097,
-               0.015416341406742038),
-    "Gamma_diag": (0.12836306134916453,) * 5,
-    "observer_gain_L": 4.900391576279481e-05,
-    "delta": 498.9658084588874,
-    "dead_zone_N": 0.27181814109392477,
-    "leakage_per_s": 45.851860735757555,
-    "gain_margin": 0.30916708798506126,
+    "zeta": 0.057965896773143955,
+    "omega_rad_per_s": 3.540838318094115,
+    "kappa_N_s_per_m": 1701.117250149119,
+    "P_diag": (3699254946.1919804, 1201887932.0177743, 78.67339078272876, 6.422317614916633,
+               24.82325946320071),
+    "Gamma_diag": (8.804485182253124,) * 5,
+    "observer_gain_L": 5.926059189614612e-05,
+    "delta": 148.1756757865145,
+    "dead_zone_N": 21.005970534698097,
+    "leakage_per_s": 0.27052017068795453,
+    "gain_margin": 0.2572822367638762,
 }
 TUNED_CLIPPED_OPTIMAL = {
-    "lqg_accel_weight_s4_per_m2": 5041.107310535424,
-    "lqg_ground_accel_intensity_m2_per_s3": 1302.6688891113822,
-    "lqg_accel_noise_intensity_m2_per_s3": 0.00015155044087619473,
-    "lqg_disp_noise_intensity_m2_s": 3.869851357884068e-09,
+    "lqg_accel_weight_s4_per_m2": 5041.17407399734,
+    "lqg_ground_accel_intensity_m2_per_s3": 361.9380593744427,
+    "lqg_accel_noise_intensity_m2_per_s3": 4.0850644031794776e-05,
+    "lqg_disp_noise_intensity_m2_s": 4.231505911881333e-07,
 }
 #: The settings of the identification experiments (the paper's Fig 3, ``mr-cosim hysteresis``):
 #: the plain normalised gradient law at h Gamma = 1, no robust modification. The tuned adaptive
-#: design identifies barely at all (its settled estimates stay near the prior), which is right for
-#: control on this benchmark and wrong for an experiment about identification.
+#: design identifies slowly (h Gamma about 0.009, with a dead zone, leakage and a gain margin), which
+#: is right for control on this benchmark and too slow for an experiment about identification.
 IDENTIFICATION_EXPERIMENT = {"Gamma_diag": (1000.0,) * 5, "dead_zone_N": 0.0, "leakage_per_s": 0.0,
                              "gain_margin": 1.0}
 _DEFAULT_OMEGA = TUNED_ADAPTIVE["omega_rad_per_s"]
