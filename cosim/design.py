@@ -46,7 +46,8 @@ class Evaluation:
     score : float
         The objective (see the module docstring); ``inf`` if a run failed.
     motions : dict
-        Per motion ``{label: {"peak": [ratio per floor], "rms": [...], "peak_force_N",
+        Per motion ``{label: {"peak": [ratio per floor], "rms": [...], "J2" (peak floor
+        acceleration over the uncontrolled one, :data:`cosim.metrics.CRITERIA`), "peak_force_N",
         "variation_per_s", "at_bound", "force_nrmse"}}`` (the last three:
         :func:`identification_diagnostics`).
     error : str
@@ -225,7 +226,7 @@ def evaluate_many(base: sc.Scenario, strategy: str, parameter_sets: Sequence[Map
             pu, ru = refs[label]
             pr = [p / q for p, q in zip(peaks, pu)]
             rr = [p / q for p, q in zip(rms, ru)]
-            per[label] = {"peak": pr, "rms": rr,
+            per[label] = {"peak": pr, "rms": rr, "J2": max(peaks) / max(pu),
                           "peak_force_N": float(np.max(np.abs(np.asarray(result["damper.force"])))),
                           **identification_diagnostics(result, lower, upper)}
             total += (sum(pr) / n + sum(rr) / n) / 2.0
