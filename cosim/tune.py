@@ -174,6 +174,8 @@ class StudySpec:
         The base scenario and the name it was given by.
     max_peak_force_N, settle_motion, max_variation_per_s, max_time_at_bound
         The constraints on designs.
+    target_motion, max_J2, max_rms_ratio
+        The targets every adaptive design must reach on one training motion.
     train, validation, test
         The motions of each phase.
     spaces

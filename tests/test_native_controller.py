@@ -691,7 +691,7 @@ def test_win64_binary_under_wine_agrees_with_the_linux_binary(native_fmu, harnes
     out_arg = ",".join(str(vr[o]) for o in real_outs)
     env = {**os.environ, "WINEPREFIX": str(tmp_path / "wineprefix"), "WINEDEBUG": "-all"}
     worst = {}
-    for strategy in STRATEGIES.values():
+    for strategy in ctl_law.STRATEGIES.values():
         args = [str(n_steps), repr(H), "1", unzipped, f"{vr['strategy']}={strategy}", in_arg, out_arg]
         runs = []
         for cmd in ([str(harness)], [wine, str(exe)]):

@@ -72,7 +72,20 @@ def test_study_table_of_the_study_page_is_the_committed_summary():
     assert table in readme
     summary = json.loads((ROOT / "docs" / "study" / "summary.json").read_text(encoding="utf-8"))
     e = summary["strategies"]
-    assert round(e["adaptive"]["tuned"]["test"]["objective"], 4) == 0.3375
-    assert round(e["clipped-optimal"]["tuned"]["test"]["objective"], 4) == 0.3587
-    assert round(e["adaptive-frozen-prior"]["tuned"]["test"]["objective"], 4) == 0.3377
+    results = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
+    # the scores docs/results.md cites, each as the committed summary has it at the printed digits
+    for design, phase, cited in [("adaptive", "train", "0.2596"), ("adaptive", "validation", "0.3115"),
+                                 ("adaptive", "test", "0.3560"), ("clipped-optimal", "train", "0.2505"),
+                                 ("clipped-optimal", "validation", "0.2995"), ("clipped-optimal", "test", "0.3587"),
+                                 ("adaptive-frozen-fit", "test", "0.3573"), ("adaptive-frozen-prior", "test", "0.3397")]:
+        assert f"{e[design]['tuned'][phase]['objective']:.4f}" == cited, (design, phase)
+        assert cited in results, cited
+    for design, cited in [("adaptive", "0.289"), ("clipped-optimal", "0.314"), ("adaptive-frozen-fit", "0.304")]:
+        assert f"{e[design]['tuned']['ensemble']['percentiles_5_50_95'][1]:.3f}" == cited, design
+        assert f"median {cited}" in results or f"{cited} against" in results or f"against {cited}" in results
+    # the constraints: the chosen adaptive design meets them, the frozen-prior one cannot
+    el = e["adaptive"]["tuned"]["train"]["motions"]["El Centro"]
+    assert el["J2"] <= 0.295 and sum(el["rms"]) / len(el["rms"]) <= 0.1545
+    assert e["adaptive"]["tuned"]["train"]["constraints_met"]
+    assert not e["adaptive-frozen-prior"]["tuned"]["train"]["constraints_met"]
     assert e["passive"]["chosen"]["is_default"]
