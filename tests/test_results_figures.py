@@ -89,3 +89,22 @@ def test_study_table_of_the_study_page_is_the_committed_summary():
     assert e["adaptive"]["tuned"]["train"]["constraints_met"]
     assert not e["adaptive-frozen-prior"]["tuned"]["train"]["constraints_met"]
     assert e["passive"]["chosen"]["is_default"]
+
+
+def test_the_readme_headline_quotes_the_committed_results():
+    """The README's "What it found" paragraph: each number it states, against the file it comes
+    from (the committed study summary, the committed compare summary), at the printed digits."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    found = readme.split("## What it found", 1)[1].split("\n## ", 1)[0]
+    found = " ".join(found.split())
+    e = json.loads((ROOT / "docs" / "study" / "summary.json").read_text(encoding="utf-8"))["strategies"]
+    test = {d: e[d]["tuned"]["test"]["objective"] for d in ("adaptive", "clipped-optimal")}
+    assert f"({test['adaptive']:.3f} against {test['clipped-optimal']:.3f})" in found
+    median = {d: e[d]["tuned"]["ensemble"]["percentiles_5_50_95"][1] for d in ("adaptive", "clipped-optimal")}
+    assert f"(median {median['adaptive']:.3f} against {median['clipped-optimal']:.3f})" in found
+    j2 = {label: readme_row("El Centro", label)[9] for label in ("adaptive", "adaptive, gains 0")}  # the J2 column
+    assert f"El Centro J2 {j2['adaptive']:.3f} against {j2['adaptive, gains 0']:.3f} with the gains at 0" in found
+    el = e["adaptive"]["tuned"]["train"]["motions"]["El Centro"]  # the 8 s window
+    assert f"(J2 {el['J2']:.4f}, RMS ratio {sum(el['rms']) / len(el['rms']):.4f})" in found
+    adaptive, one_volt = readme_row("El Centro", "adaptive"), readme_row("El Centro", "passive-on 1.0 V")
+    assert f"floor-1 RMS is {round(100 * (adaptive[3] / one_volt[3] - 1))} % higher" in found
