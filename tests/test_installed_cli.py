@@ -30,7 +30,7 @@ ENSEMBLES = sorted(p.stem for p in (DATA / "ensembles").glob("*.toml"))
 STUDIES = sorted(p.stem for p in (DATA / "studies").glob("*.toml"))
 RECORDS = ["elcentro", "elcentro-peer", *ground_motions.RECORDS]
 #: every command of mr-cosim, each run below (test_every_command_is_covered)
-COMMANDS = {"build", "validate", "run", "compare", "hysteresis", "ssp", "ensemble", "tune", "identify"}
+COMMANDS = {"build", "validate", "run", "compare", "hysteresis", "ssp", "ensemble", "tune", "identify", "docs"}
 
 
 def installed_package_dir():
@@ -136,6 +136,14 @@ def test_identify_then_run_with_the_identified_damper(tmp_path):
                     '[controller]\nparameters_file = "controller_initial.toml"\n', encoding="utf-8")
     mr_cosim("run", str(scen), "--out", str(tmp_path / "r"), cwd=tmp_path)
     assert any((tmp_path / "r").iterdir())
+
+
+def test_docs_refuses_an_installed_package(tmp_path):
+    # a developer's command: it rewrites the checkout's documentation, which an install does not have
+    proc = subprocess.run([str(SCRIPT), "docs", "--check"], capture_output=True, text=True, cwd=tmp_path, timeout=120,
+                          env={**os.environ, "PYTHONPATH": ""})
+    assert proc.returncode != 0
+    assert "not a checkout of mr-cosim" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
 def test_hysteresis(installed_fmus, tmp_path):
