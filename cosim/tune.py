@@ -766,8 +766,8 @@ def run_study(spec: StudySpec, out_dir, *, scheduler: Optional[str] = None, work
                 best = min(meets, key=lambda i: (val[i]["score"], i))  # among those meeting the constraints
                 chosen = cands[best]
                 entry = {"dimensions": [d.name for d in dims], "optimizer_best": res,
-                         "candidates": [{"x": x, "train": ev.run(strategy, "train", [x])[0]["score"],
-                                         "validation": v["score"]} for x, v in zip(cands, val)],
+                         "candidates": [{"x": x, "train": t, "validation": v["score"]}
+                                        for x, t, v in zip(cands, train_scores, val)],
                          "chosen": {"x": chosen, "parameters": parameters_of(spec, strategy, chosen),
                                     "candidate": best, "is_default": chosen is None}}
                 for label, x in (("default", None), ("tuned", chosen)):
