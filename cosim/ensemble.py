@@ -298,8 +298,7 @@ def shipped_specs() -> dict:
     dict
         Name -> path.
     """
-    folder = Path(__file__).resolve().parent / "data" / "ensembles"
-    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
+    return sc.shipped_files("ensembles")
 
 
 def _keys(where, table, allowed):

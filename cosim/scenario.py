@@ -448,6 +448,22 @@ def load_referenced(ref: str, base_dir: str) -> "Scenario":
     return load(path if path.is_file() else ref)
 
 
+def shipped_files(folder: str) -> dict:
+    """Name -> path of the TOML files shipped in ``cosim/data/<folder>``.
+
+    Parameters
+    ----------
+    folder : str
+        ``scenarios``, ``ensembles`` or ``studies``.
+
+    Returns
+    -------
+    dict
+        Name (the file's stem) -> path, sorted by name.
+    """
+    return {p.stem: p for p in sorted((Path(__file__).resolve().parent / "data" / folder).glob("*.toml"))}
+
+
 def shipped_scenarios() -> dict:
     """Name -> path of the scenarios shipped with the package (``cosim/data/scenarios``).
 
@@ -456,8 +472,7 @@ def shipped_scenarios() -> dict:
     dict
         Name -> path.
     """
-    folder = Path(__file__).resolve().parent / "data" / "scenarios"
-    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
+    return shipped_files("scenarios")
 
 
 def load(path) -> Scenario:

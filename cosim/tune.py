@@ -310,8 +310,7 @@ def shipped_studies() -> dict:
     dict
         Name -> path.
     """
-    folder = Path(__file__).resolve().parent / "data" / "studies"
-    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
+    return sc.shipped_files("studies")
 
 
 def load_study(path) -> StudySpec:
