@@ -168,8 +168,8 @@ def _load_scenario(path, backend=None):
     from . import scenario as sc
 
     s = sc.load(path) if path else sc.Scenario(name="default")
-    if backend:
-        s = s.replace(simulation={"backend": backend})
+    if backend:  # checked again: a backend may not run the scenario's structure
+        s = sc.validate(s.replace(simulation={"backend": backend}), f"{path or 'default'} (--backend {backend})")
     return s
 
 

@@ -5,6 +5,7 @@ damper hysteresis test. The command line (``cosim.cli``) only parses arguments a
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import math
 import tempfile
@@ -115,7 +116,7 @@ def instances(s: sc.Scenario) -> dict:
         Instance name -> model name, in stepping (and recording) order: the structure, then each
         damper with its controller (:func:`cosim.master.damper_instances` names them).
     """
-    out = {"structure": "ShearFrame"}
+    out = {"structure": "OpenSeesStructure" if s.structure.opensees_script else "ShearFrame"}
     if not s.damper.enabled:
         return out
     for slot in damper_instances(s.damper.stories):
@@ -153,7 +154,7 @@ def instance_parameters(s: sc.Scenario, nominal: Optional[sc.Scenario] = None) -
         return params
     stories = tuple(s.damper.stories)
     n = s.structure.stories
-    structure_of_nominal = base["structure"] if nominal is None else sc.fmu_parameters(nominal)["structure"]
+    structure_of_nominal = _nominal_structure(s if nominal is None else nominal)
     nominal_params = {f"nominal.{k}": v for k, v in structure_of_nominal.items()}
     for slot in damper_instances(stories):
         damper = dict(base["damper"])
@@ -166,6 +167,16 @@ def instance_parameters(s: sc.Scenario, nominal: Optional[sc.Scenario] = None) -
         params[slot.damper] = damper
         params[slot.controller] = controller
     return params
+
+
+def _nominal_structure(s: sc.Scenario) -> dict:
+    """The structure parameters of the controllers' nominal model (ShearFrame.fmu names): the
+    scenario's building; for an OpenSees model its linear floor model (initial state)."""
+    if s.structure.opensees_script:
+        from fmus.structure import shear_frame_fmu
+
+        return shear_frame_fmu.matrix_parameters(sc.structure_matrices(s))
+    return sc.fmu_parameters(s)["structure"]
 
 
 def _story_overrides(section, story: int) -> dict:
@@ -224,6 +235,69 @@ def duration_of(s: sc.Scenario, motion) -> float:
     return s.simulation.duration_s if s.simulation.duration_s > 0 else motion.duration_s
 
 
+def with_structure_files(s: sc.Scenario, fmu_paths: dict) -> dict:
+    """``fmu_paths`` with the file of the scenario's OpenSees structure, if it has one: the
+    ``OpenSeesStructure.fmu`` carrying its script (built once per process, backends that run
+    FMUs), else the script itself (the direct backend reads it).
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+    fmu_paths : dict
+        Model name -> ``.fmu``.
+
+    Returns
+    -------
+    dict
+        ``fmu_paths`` itself for a linear building, else a copy with ``OpenSeesStructure``.
+    """
+    from .master import backends
+
+    script = sc.opensees_script_path(s)
+    if script is None:
+        return fmu_paths
+    paths = dict(fmu_paths or {})
+    if backends.get(s.simulation.backend).runs_fmus:
+        paths["OpenSeesStructure"] = opensees_fmu(script, s.structure.stories)
+    else:
+        paths["OpenSeesStructure"] = script
+    return paths
+
+
+def opensees_fmu(script: Path, n_stories: int) -> Path:
+    """``OpenSeesStructure.fmu`` carrying ``script``, built once per process for each script
+    content and N (into a folder removed when the process ends).
+
+    Parameters
+    ----------
+    script : Path
+        The model script.
+    n_stories : int
+        Floors.
+
+    Returns
+    -------
+    Path
+    """
+    import hashlib
+
+    digest = hashlib.sha256(Path(script).read_bytes()).hexdigest()
+    return _opensees_fmu(str(Path(script).resolve()), digest, int(n_stories))
+
+
+@functools.lru_cache(maxsize=16)
+def _opensees_fmu(script: str, digest: str, n_stories: int) -> Path:
+    import atexit
+    import shutil
+
+    from . import build as fmu_build
+
+    folder = tempfile.mkdtemp(prefix="mrcosim_opensees_fmu_")
+    atexit.register(shutil.rmtree, folder, True)
+    return fmu_build.build_opensees_fmu(script, Path(folder) / digest[:16], n_stories=n_stories)
+
+
 def simulation(s: sc.Scenario, fmu_paths: dict, motion=None) -> tuple:
     """The scenario's system, not yet run: ``(CoSimulation, duration [s])``.
 
@@ -243,6 +317,7 @@ def simulation(s: sc.Scenario, fmu_paths: dict, motion=None) -> tuple:
         ``(CoSimulation, duration_s)``.
     """
     motion = sc.ground_motion(s) if motion is None else motion
+    fmu_paths = with_structure_files(s, fmu_paths)
     params = instance_parameters(s)
     if s.damper.enabled:
         from fmus.controller import mr_controller_fmu

@@ -32,6 +32,10 @@ Example (all keys, with their defaults)::
                                 # [structure] table of the (b) keys, or .npz with arrays M, K, C
     rayleigh_damping_ratio = 0.0  # (b), (c): C = a0 M + a1 K with this ratio in the two modes
     rayleigh_modes = []         #   [i, j] (1-based) instead of the damping matrix
+    opensees_script = ""        # (d) an openseespy model script (docs/opensees.md), relative to the
+                                # scenario file: the structure is that OpenSees model (linear or
+                                # not), backends fmu and direct; stories = len(FLOOR_NODES)
+    opensees_substeps = 1       # (d): analysis steps per communication step
 
     [damper]
     enabled = true              # false: the uncontrolled structure (no damper, no controller)
@@ -91,7 +95,7 @@ import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional
 
 try:
     import tomllib
@@ -171,6 +175,11 @@ class Structure:
         With the matrices: Rayleigh damping of this ratio in ``rayleigh_modes`` instead of C.
     rayleigh_modes : tuple of int
         ``(i, j)``, 1-based mode numbers; empty: no Rayleigh damping.
+    opensees_script : str
+        An openseespy model script (docs/opensees.md), relative to the scenario file: the
+        structure is that model (``OpenSeesStructure``); empty: a linear building.
+    opensees_substeps : int
+        With ``opensees_script``: OpenSees analysis steps per communication step.
     """
     stories: int = 3
     masses_kg: tuple = ()
@@ -182,6 +191,8 @@ class Structure:
     matrices_file: str = ""
     rayleigh_damping_ratio: float = 0.0
     rayleigh_modes: tuple = ()
+    opensees_script: str = ""
+    opensees_substeps: int = 1
 
 
 @dataclass(frozen=True)
@@ -465,12 +476,22 @@ def validate(s: Scenario, origin: str = "scenario") -> Scenario:
         raise _fail(w, "stories", st.stories, "must be between 2 and 50")
     ways = [name for name, given in (("the shear-frame keys", any(getattr(st, k) for k in SHEAR_FRAME_KEYS)),
                                      ("the matrices", any(getattr(st, k) for k in MATRIX_KEYS)),
-                                     ("matrices_file", bool(st.matrices_file))) if given]
+                                     ("matrices_file", bool(st.matrices_file)),
+                                     ("opensees_script", bool(st.opensees_script))) if given]
     if len(ways) > 1:
         raise ScenarioError(f"{w}: the building is given by {' and by '.join(ways)}: give it one way (the "
-                            f"shear-frame keys {list(SHEAR_FRAME_KEYS)}, the matrices {list(MATRIX_KEYS)}, or "
-                            "matrices_file)")
+                            f"shear-frame keys {list(SHEAR_FRAME_KEYS)}, the matrices {list(MATRIX_KEYS)}, "
+                            "matrices_file or opensees_script)")
+    if st.opensees_substeps < 1:
+        raise _fail(w, "opensees_substeps", st.opensees_substeps, "must be an integer >= 1")
+    if st.opensees_substeps != 1 and not st.opensees_script:
+        raise _fail(w, "opensees_substeps", st.opensees_substeps, "goes with opensees_script (an OpenSees model)")
+    if ways == ["opensees_script"]:
+        _check_opensees(s, w)
     rayleigh = bool(st.rayleigh_modes) or st.rayleigh_damping_ratio != 0.0
+    if rayleigh and ways and ways[0] == "opensees_script":
+        raise ScenarioError(f"{w}: rayleigh_damping_ratio, rayleigh_modes: an OpenSees model has its own damping "
+                            "(rayleigh in the script)")
     if rayleigh and ways and ways[0] == "the shear-frame keys":
         raise ScenarioError(f"{w}: rayleigh_damping_ratio, rayleigh_modes: Rayleigh damping goes with the matrices "
                             "or a matrices_file, not with the shear-frame keys (give damping_N_s_per_m)")
@@ -502,7 +523,7 @@ def validate(s: Scenario, origin: str = "scenario") -> Scenario:
                 raise _fail(w, f"{key}[{i}]", v, "expected a finite number")
             if v < 0 or (v == 0 and key != "damping_N_s_per_m"):
                 raise _fail(w, f"{key}[{i}]", v, "must be > 0" if key != "damping_N_s_per_m" else "must be >= 0")
-    if ways and ways[0] != "the shear-frame keys":
+    if ways and ways[0] not in ("the shear-frame keys", "opensees_script"):
         try:
             structure_matrices(s)
         except ValueError as exc:  # the matrix and file checks name the key (and the file) and the entry
@@ -557,6 +578,46 @@ def validate(s: Scenario, origin: str = "scenario") -> Scenario:
         except ValueError as exc:
             raise ScenarioError(f"{w}: {exc}") from None
     return s
+
+
+def opensees_script_path(s: Scenario) -> Optional[Path]:
+    """The scenario's OpenSees model script (``[structure] opensees_script`` relative to the
+    scenario file), or None for a linear building.
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+
+    Returns
+    -------
+    Path or None
+    """
+    if not s.structure.opensees_script:
+        return None
+    return (Path(s.base_dir) / s.structure.opensees_script).resolve()
+
+
+def _check_opensees(s: Scenario, w: str) -> None:
+    """``[structure] opensees_script``: a ``.py`` file that runs as a model of ``stories`` floors, on
+    a backend that can run it. The script runs once here (cached), so that a broken one fails
+    before anything runs."""
+    st = s.structure
+    path = opensees_script_path(s)
+    if path.suffix != ".py":
+        raise _fail(w, "opensees_script", st.opensees_script, "expected an openseespy script, a .py file")
+    if not path.is_file():
+        raise _fail(w, "opensees_script", st.opensees_script, f"no such file ({path})")
+    if s.simulation.backend == "compiled":
+        raise _fail(w, "opensees_script", st.opensees_script, "runs on backend 'fmu' or 'direct', not 'compiled' (the "
+                    "compiled loop is the linear structure's exact step in C; an OpenSees model is stepped by "
+                    "OpenSees)")
+    from .buildings import opensees as osb
+
+    try:
+        osb.script_model(path, st.stories)
+    except (ValueError, ImportError) as exc:
+        raise ScenarioError(f"{w}: opensees_script = {st.opensees_script!r}: {exc}") from None
 
 
 def read_spec_file(path, shipped: dict, error: type, what: str) -> tuple:
@@ -811,6 +872,8 @@ def fmu_parameters(s: Scenario) -> dict:
     structure = {}
     if any(getattr(st, k) for k in SHEAR_FRAME_KEYS + MATRIX_KEYS) or st.matrices_file:
         structure = structure_fmu.matrix_parameters(structure_matrices(s))
+    elif st.opensees_script:  # OpenSeesStructure.fmu: the model is its script
+        structure = {"substeps": st.opensees_substeps}
     params = {"structure": structure}
     if not s.damper.enabled:
         return params
@@ -865,6 +928,8 @@ def structure_matrices(s: Scenario):
 
     The shear-frame keys (missing ones: the default story values of ``default_params``),
     the matrices, or the matrices file (relative to ``s.base_dir``), with C or Rayleigh damping;
+    the linear floor model of the OpenSees script (its initial state, condensed onto the floors:
+    :func:`cosim.buildings.opensees.script_model`), or
     none of them: the default building for ``stories`` (``default_matrices``: for 3 stories the
     Dyke et al. (1996) published matrices).
 
@@ -885,6 +950,11 @@ def structure_matrices(s: Scenario):
     from fmus.structure import shear_frame_models as sfm
 
     st = s.structure
+    if st.opensees_script:
+        from .buildings import opensees as osb
+
+        fm = osb.script_model(opensees_script_path(s), st.stories).matrices
+        return sfm.BuildingMatrices(fm.M, fm.K, fm.C)
     if st.matrices_file:
         path = Path(s.base_dir) / st.matrices_file
         try:

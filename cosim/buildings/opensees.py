@@ -37,8 +37,10 @@ a function here is called.
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -46,11 +48,13 @@ from cosim.buildings.matrices import FloorMatrices, condense
 
 __all__ = [
     "OpenSeesFloorMatrices",
+    "OpenSeesScriptModel",
     "assembled_matrices",
     "floor_equations",
     "floor_matrices",
     "model_frequencies_hz",
     "openseespy",
+    "script_model",
 ]
 
 _MISSING = "openseespy is not installed: pip install 'mr-cosim[opensees]' (the optional extra 'opensees')"
@@ -250,3 +254,85 @@ def model_frequencies_hz(n_modes: int) -> np.ndarray:
     lam = ops.eigen("-fullGenLapack", int(n_modes))
     ops.wipeAnalysis()
     return np.sqrt(np.asarray(lam, dtype=float)) / (2.0 * np.pi)
+
+
+@dataclass(frozen=True)
+class OpenSeesScriptModel:
+    """What the co-simulation needs to know of a model script before it runs it.
+
+    Parameters
+    ----------
+    matrices : FloorMatrices
+        M, K, C of the floors (the model's initial, elastic state: the controllers' nominal
+        model and the metrics' floor masses), :func:`floor_matrices`.
+    floor_nodes : tuple
+        The script's ``FLOOR_NODES``.
+    yield_drift_m : tuple or None
+        The script's ``YIELD_DRIFT_M`` (the yield drift of each story [m], for the ductility
+        criteria), None where it gives none.
+    """
+
+    matrices: FloorMatrices
+    floor_nodes: tuple
+    yield_drift_m: Optional[tuple]
+
+
+def script_model(script, n_stories: Optional[int] = None) -> OpenSeesScriptModel:
+    """Run a model script (docs/opensees.md) once and read its floor model; the domain is wiped after.
+
+    Cached by the script's path, size and modification time: a study checks one scenario many times.
+
+    Parameters
+    ----------
+    script : str or Path
+        The openseespy model script.
+    n_stories : int, optional
+        The number of floors the script must have.
+
+    Returns
+    -------
+    OpenSeesScriptModel
+
+    Raises
+    ------
+    ValueError
+        One line naming the script: the script raises, breaks the convention, has another number
+        of floors, or a bad ``YIELD_DRIFT_M``; or another OpenSees model is open in this process.
+    ImportError
+        openseespy is missing (the message names the extra).
+    """
+    from pathlib import Path
+
+    path = Path(script).resolve()
+    try:
+        stat = path.stat()
+    except OSError:
+        raise ValueError(f"{path}: no such OpenSees model script") from None
+    return _script_model(str(path), stat.st_size, stat.st_mtime_ns, n_stories)
+
+
+@functools.lru_cache(maxsize=32)
+def _script_model(path: str, _size: int, _mtime: int, n_stories: Optional[int]) -> OpenSeesScriptModel:
+    from fmus.structure import opensees_frame as osf
+
+    try:
+        frame = osf.OpenSeesFrame(path, n_stories=n_stories)
+    except ModuleNotFoundError as exc:
+        raise ImportError(str(exc)) from None
+    except RuntimeError as exc:  # another model open in this process
+        raise ValueError(str(exc)) from None
+    try:
+        fm = floor_matrices(frame.floor_nodes, frame.lateral_dof)
+        given = frame.script_names.get("YIELD_DRIFT_M")
+        yield_drift = None
+        if given is not None:
+            try:
+                yield_drift = tuple(float(v) for v in given)
+            except (TypeError, ValueError):
+                yield_drift = ()
+            if len(yield_drift) != frame.n_stories or not all(math.isfinite(v) and v > 0 for v in yield_drift):
+                raise ValueError(f"{path}: YIELD_DRIFT_M = {given!r}: must be {frame.n_stories} finite values > 0 "
+                                 "(the yield drift of each story [m])")
+        return OpenSeesScriptModel(fm.matrices, tuple(frame.floor_nodes), yield_drift)
+    finally:
+        frame.close()
