@@ -247,6 +247,12 @@ def cmd_run(args) -> int:
         print(f"  floor {i}: peak {pk:.3f} m/s2, rms {rms:.3f} m/s2, peak drift {1e3 * summary['peak_drift_m'][i - 1]:.3f} mm")
     if summary.get("peak_damper_force_N") is not None:
         print(f"  peak damper force {summary['peak_damper_force_N']:.1f} N")
+    if "residual_drift_m" in summary:
+        print("  residual drift [mm] " + ", ".join(f"{1e3 * v:.3f}" for v in summary["residual_drift_m"])
+              + f" (mean over the run's last {experiments.RESIDUAL_WINDOW_S:g} s)")
+    if "peak_ductility" in summary:
+        print("  peak ductility " + ", ".join(f"{v:.3f}" for v in summary["peak_ductility"])
+              + f" (stories beyond yield: {summary['plastic_connections']})")
     print(f"wrote {data_path} and {json_path}")
     return 0
 
@@ -272,6 +278,10 @@ def cmd_compare(args) -> int:
         report = experiments.compare(s, out, paths, progress=progress_bars, fmt=args.format)
     print(report["table"])
     print("\nJ1-J6, J11-J14: Ohtori et al. (2004) criteria, normalised by the uncontrolled run of the same motion")
+    if s.structure.opensees_script:
+        print("OpenSees structure: residual drift = the mean drift over the run's last "
+              f"{experiments.RESIDUAL_WINDOW_S:g} s; where the script gives YIELD_DRIFT_M: peak ductility (story drift / "
+              "yield drift), the stories beyond yield and J7, J9, J10 (Ohtori et al. 2004, the stories as the connections)")
     for f in report["files"]:
         print(f"wrote {f}")
     return 0

@@ -375,6 +375,7 @@ class _SummarySink:
         self.writer, self.scenario, self.make = writer, s, CoSimResult
         self.parts: Optional[list] = []
         self.last = None
+        self.tail = None  # (time, drift) of the last RESIDUAL_WINDOW_S, for an OpenSees structure
 
     def start(self, names) -> None:
         self.writer.start(names)
@@ -390,12 +391,25 @@ class _SummarySink:
             return
         chunk = self.make(time, self.writer.columns, data, np.zeros(len(time), dtype=np.int64), {})
         try:
-            self.parts.append(metrics.summary_parts(response_of(chunk, self.scenario)))
+            response = response_of(chunk, self.scenario)
+            self.parts.append(metrics.summary_parts(response))
         except KeyError:  # the scenario recorded only some outputs: no metrics
             self.parts = None
+            return
+        if self.scenario.structure.opensees_script:
+            tt, dd = response.time_s, response.drift_m
+            if self.tail is not None:
+                tt, dd = np.concatenate([self.tail[0][:-1], tt]), np.concatenate([self.tail[1][:-1], dd])
+            keep = tt >= tt[-1] - RESIDUAL_WINDOW_S - 1e-6
+            self.tail = (tt[keep], dd[keep])
 
     def summary(self) -> Optional[dict]:
-        return metrics.summary_of_parts(self.parts) if self.parts else None
+        if not self.parts:
+            return None
+        out = metrics.summary_of_parts(self.parts)
+        if self.tail is not None:
+            out.update(nonlinear_summary(self.scenario, out, *self.tail))
+        return out
 
 
 def run_scenario_to_file(s: sc.Scenario, fmu_paths: dict, path, fmt: Optional[str] = None,
@@ -550,6 +564,93 @@ def response_of(result, s: sc.Scenario) -> metrics.Response:
         **({"damper_force_N": None, "damper_velocity_m_per_s": None, "damper_stroke_m": None} | damper))
 
 
+#: The window of the residual drift [s]: the mean drift over the run's last this many seconds
+#: (:func:`cosim.nonlinear_criteria.residual_drift`; the shipped nonlinear scenarios end with 3 s of rest).
+RESIDUAL_WINDOW_S = 2.0
+
+
+def yield_drift_of(s: sc.Scenario):
+    """The yield drift of each story of an OpenSees scenario's model (its script's
+    ``YIELD_DRIFT_M``), or None (a linear building, or a script that gives none).
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+
+    Returns
+    -------
+    tuple of float or None
+    """
+    script = sc.opensees_script_path(s)
+    if script is None:
+        return None
+    from .buildings import opensees as osb
+
+    return osb.script_model(script, s.structure.stories).yield_drift_m
+
+
+def nonlinear_summary(s: sc.Scenario, summary: dict, time_s, drift_m) -> dict:
+    """The nonlinear entries of a run's summary, for an OpenSees structure (else none).
+
+    ``residual_drift_m`` (per story, :func:`cosim.nonlinear_criteria.residual_drift` over the
+    last :data:`RESIDUAL_WINDOW_S`, or the whole run if shorter); where the script gives
+    ``YIELD_DRIFT_M``: ``yield_drift_m``, ``peak_ductility`` (``peak_drift_m / yield_drift_m``),
+    ``normed_ductility`` (``rms_drift_m / yield_drift_m``) and ``plastic_connections`` (the stories
+    whose peak ductility exceeds 1), the quantities of Ohtori et al. (2004) J7, J10 and J9.
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+    summary : dict
+        The run's :func:`cosim.metrics.summary`.
+    time_s : array_like
+        Times of at least the run's last :data:`RESIDUAL_WINDOW_S` [s].
+    drift_m : array_like
+        The drifts at those times (samples x stories) [m].
+
+    Returns
+    -------
+    dict
+        Empty for a linear building.
+    """
+    if not s.structure.opensees_script:
+        return {}
+    from . import nonlinear_criteria as nc
+
+    t = np.asarray(time_s, dtype=float)
+    window = min(RESIDUAL_WINDOW_S, float(t[-1] - t[0])) if len(t) > 1 else 0.0
+    out = {"residual_drift_m": (nc.residual_drift(t, drift_m, window).tolist() if window > 0
+                                else np.abs(np.asarray(drift_m, dtype=float)[-1]).tolist())}
+    dy = yield_drift_of(s)
+    if dy is not None:
+        peak = np.asarray(summary["peak_drift_m"]) / np.asarray(dy)
+        out.update(yield_drift_m=list(dy), peak_ductility=peak.tolist(),
+                   normed_ductility=(np.asarray(summary["rms_drift_m"]) / np.asarray(dy)).tolist(),
+                   plastic_connections=int(np.sum(peak > 1.0)))
+    return out
+
+
+def run_summary(s: sc.Scenario, response: metrics.Response) -> dict:
+    """:func:`cosim.metrics.summary` of a run with its :func:`nonlinear_summary` entries.
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+    response : Response
+        Its run.
+
+    Returns
+    -------
+    dict
+    """
+    out = metrics.summary(response)
+    out.update(nonlinear_summary(s, out, response.time_s, response.drift_m))
+    return out
+
+
 def case_scenario(base: sc.Scenario, changes: dict) -> sc.Scenario:
     """The scenario of one comparison case: ``base`` with the case's changes.
 
@@ -638,6 +739,12 @@ def _table_rows(cases: list, n: int) -> tuple[list, list]:
     else:
         header = (["motion", "strategy", "peak a [m/s2] (floor)", "rms a [m/s2] (floor)",
                    "peak drift [mm] (story)", "peak force [N]"] + list(metrics.CRITERIA))
+    nonlinear = [c for c in cases if "residual_drift_m" in c.summary]
+    ductile = [c for c in nonlinear if "peak_ductility" in c.summary]
+    if nonlinear:
+        header += ["residual drift [mm]"]
+    if ductile:
+        header += ["peak ductility", "plastic stories"] + list(NONLINEAR_TABLE_CRITERIA)
     rows = []
     for c in cases:
         s = c.summary
@@ -650,6 +757,12 @@ def _table_rows(cases: list, n: int) -> tuple[list, list]:
             row = [c.motion, c.label, _largest(s["peak_abs_accel_m_per_s2"]), _largest(s["rms_abs_accel_m_per_s2"]),
                    _largest(s["peak_drift_m"], 1e3)]
         row += [_cell(force, ".0f")] + [_cell(c.criteria.get(j), ".3f") for j in metrics.CRITERIA]
+        if nonlinear:
+            row.append(f"{1e3 * max(s['residual_drift_m']):.3f}" if "residual_drift_m" in s else "-")
+        if ductile:
+            row += ([f"{max(s['peak_ductility']):.3f}", str(s["plastic_connections"])] if "peak_ductility" in s
+                    else ["-", "-"])
+            row += [_cell(c.criteria.get(j), ".3f") for j in NONLINEAR_TABLE_CRITERIA]
         rows.append(row)
     return header, rows
 
@@ -774,9 +887,11 @@ def compare(base: sc.Scenario, out_dir: Path, fmu_paths: dict, progress: Optiona
             if key == "uncontrolled":
                 uncontrolled = resp
             crit = metrics.benchmark_criteria(resp, uncontrolled) if uncontrolled is not None else {}
+            if uncontrolled is not None:
+                crit.update(_nonlinear_criteria(s, resp, uncontrolled))
             slug = f"{'elcentro' if motion == 'El Centro' else 'random'}_{key}"
             result.write(out_dir / "runs" / f"{slug}{SUFFIXES[fmt]}", fmt)
-            results.append(CaseResult(key, label, motion, metrics.summary(resp), crit, result, resp))
+            results.append(CaseResult(key, label, motion, run_summary(s, resp), crit, result, resp))
     n = base.structure.stories
     header, rows = _table_rows(results, n)
     files = []
@@ -796,6 +911,24 @@ def compare(base: sc.Scenario, out_dir: Path, fmu_paths: dict, progress: Optiona
     files.append(out_dir / "compare.json")
     files += _compare_figures(results, out_dir, n)
     return {"cases": results, "files": files, "table": format_table(header, rows)}
+
+
+def _nonlinear_criteria(s: sc.Scenario, controlled, uncontrolled) -> dict:
+    """J7, J9, J10 of Ohtori et al. (2004) (:func:`cosim.nonlinear_criteria.nonlinear_criteria`)
+    for an OpenSees structure whose script gives ``YIELD_DRIFT_M`` (the story drifts as the
+    connections' deformations); J8 needs the story springs' forces, which the structure does not
+    output, so it is left out. Empty otherwise."""
+    dy = yield_drift_of(s)
+    if dy is None:
+        return {}
+    from . import nonlinear_criteria as nc
+
+    crit = nc.nonlinear_criteria(controlled.time_s, controlled.drift_m, uncontrolled.drift_m, dy)
+    return {k: crit[k] for k in NONLINEAR_TABLE_CRITERIA}
+
+
+#: The nonlinear criteria of the comparison (J8 needs the springs' forces: not output).
+NONLINEAR_TABLE_CRITERIA = ("J7", "J9", "J10")
 
 
 def jsonable(obj):
