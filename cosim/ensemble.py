@@ -319,7 +319,7 @@ class EnsembleSpec:
         """
         if self.backend != "auto":
             return self.backend
-        return backends.automatic(self.base.structure.stories)
+        return sc.automatic_backend(self.base)
 
     def to_dict(self) -> dict:
         """The spec as nested dicts (the results file's header; ``origin`` left out).
@@ -455,6 +455,9 @@ def spec_from_dict(data: dict, origin: str = "spec", name: str = "ensemble", bas
     _keys(ws, st, {"distribution", "masses", "stiffnesses", "damping"})
     st_dist = _string(ws, "distribution", st.get("distribution", "uniform"), DISTRIBUTIONS)
     st_scatter = tuple(_scatter(ws, key, st.get(key, 0.0), st_dist) for key, _, _ in _STRUCTURE_KEYS)
+    if base.structure.opensees_script and any(st_scatter):
+        raise EnsembleError(f"{ws}: scenario = {base_ref!r} is an OpenSees model (opensees_script): its structure is "
+                            "not scattered here; give no masses, stiffnesses, damping (the damper and the motion are)")
 
     dp = data.get("damper", {})
     wd = f"{w} [damper]"
@@ -571,7 +574,9 @@ def sample_parameters(spec: EnsembleSpec, sample_id: int) -> dict:
     rng = np.random.default_rng([spec.seed, sample_id])
     n = spec.base.structure.stories
     params, structure = {}, {}
-    if _is_shear_frame(spec.base):
+    if spec.base.structure.opensees_script:  # the model is its script: not scattered (spec_from_dict)
+        pass
+    elif _is_shear_frame(spec.base):
         nominal = ex.structure_params(spec.base)
         for (key, fmu_name, field), r in zip(_STRUCTURE_KEYS, spec.structure_scatter):
             values = np.asarray(getattr(nominal, field), dtype=float) * _factors(rng, n, r, spec.structure_distribution)

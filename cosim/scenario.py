@@ -598,6 +598,43 @@ def opensees_script_path(s: Scenario) -> Optional[Path]:
     return (Path(s.base_dir) / s.structure.opensees_script).resolve()
 
 
+def automatic_backend(s: Scenario) -> str:
+    """The backend of choice for ``s`` where none is asked for: ``direct`` for an OpenSees
+    structure (the compiled loop runs the linear structure only), else
+    :func:`cosim.master.backends.automatic` (``compiled`` where a C compiler can build the loop).
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+
+    Returns
+    -------
+    str
+    """
+    if s.structure.opensees_script:
+        return "direct"
+    from .master import backends
+
+    return backends.automatic(s.structure.stories)
+
+
+def fastest_backend(s: Scenario) -> str:
+    """The fastest backend that runs ``s``: ``compiled`` (the whole loop in C; without a C
+    compiler the master falls back to ``direct``), ``direct`` for an OpenSees structure.
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario.
+
+    Returns
+    -------
+    str
+    """
+    return "direct" if s.structure.opensees_script else "compiled"
+
+
 def _check_opensees(s: Scenario, w: str) -> None:
     """``[structure] opensees_script``: a ``.py`` file that runs as a model of ``stories`` floors, on
     a backend that can run it. The script runs once here (cached), so that a broken one fails

@@ -594,7 +594,19 @@ def export_scenario_ssp(path, fmu_dir, scenario=None) -> Path:
     -------
     Path
         ``path``.
+
+    Notes
+    -----
+    A scenario with an OpenSees structure (``[structure] opensees_script``) carries
+    ``OpenSeesStructure.fmu``, built here with the script in its resources
+    (:func:`cosim.experiments.with_structure_files`); a master that runs it needs openseespy in
+    the Python that the pythonfmu FMUs run in.
     """
+    if scenario is not None and scenario.structure.opensees_script:
+        from . import experiments as ex
+
+        paths = dict(fmu_dir) if isinstance(fmu_dir, Mapping) else {p.stem: p for p in Path(fmu_dir).glob("*.fmu")}
+        fmu_dir = ex.with_structure_files(scenario.replace(simulation={"backend": "fmu"}), paths)
     return write_ssp(path, fmu_dir, **scenario_ssp_inputs(scenario))
 
 

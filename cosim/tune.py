@@ -72,6 +72,7 @@ and the key, before anything is written)::
     population = 40             # the optimizer's population, the same for every strategy
     candidates = 5              # checkpoints of each seed's optimization scored on the validation motions
     scenario = "default"        # base scenario (shipped name or path); backend "compiled" is used
+                                # ("direct" for an OpenSees structure: cosim.scenario.fastest_backend)
     controller_defaults = "shipped"   # or "hand-tuned": the reference design (see CONTROLLER_DEFAULTS)
     objective = "peak+rms"      # or "peak", "rms"
     max_peak_force_N = 0.0      # > 0: the constraint above
@@ -501,7 +502,7 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
         base = sc.load_referenced(base_ref, base_dir)
     except sc.ScenarioError as exc:
         raise StudyError(f"{w}: scenario = {base_ref!r}: {exc}") from None
-    base = base.replace(simulation={"backend": "compiled"})
+    base = base.replace(simulation={"backend": sc.fastest_backend(base)})
     reference = data.get("controller_defaults", "shipped")
     if reference not in CONTROLLER_DEFAULTS:
         raise _fail(w, "controller_defaults", reference, f"expected one of {list(CONTROLLER_DEFAULTS)}")
