@@ -1,0 +1,190 @@
+"""The OpenSees structure in scenarios: ``[structure] opensees_script``, the shipped scenarios, the
+nonlinear metrics, compare, ensemble and SSP.
+
+References: ShearFrame (the exact zero-order-hold solution) on the same published matrices; the
+FMU backend against the direct one (the same physics through FMI); the nonlinear criteria from
+the recorded histories (cosim.nonlinear_criteria, tested on hand-checked histories) against the
+run's summary, which is made from peaks and streamed chunks.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("openseespy.opensees")
+
+import cosim  # noqa: E402
+from cosim import ensemble  # noqa: E402
+from cosim import experiments as ex  # noqa: E402
+from cosim import nonlinear_criteria as nc  # noqa: E402
+from cosim import scenario as sc  # noqa: E402
+
+DATA = Path(cosim.__file__).parent / "data" / "opensees"
+
+
+def write(path: Path, text: str) -> Path:
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def scenario_file(tmp_path, structure: str, simulation: str = "") -> Path:
+    return write(tmp_path / "s.toml", f"[simulation]\n{simulation}\n[structure]\n{structure}\n")
+
+
+@pytest.mark.parametrize("structure, simulation, expected", [
+    ('opensees_script = "frame.txt"', "", "expected an openseespy script, a .py file"),
+    ('opensees_script = "missing.py"', "", "no such file"),
+    ('opensees_script = "raises.py"', "", "line 2: the script raised ValueError: boom"),
+    ('opensees_script = "nofloors.py"', "", "defines no FLOOR_NODES"),
+    ('opensees_script = "nodamper.py"', "", "DAMPER_NODES[1]: node 99 does not exist"),
+    (f'stories = 2\nopensees_script = "{DATA / "dyke1996_elastic.py"}"', "", "FLOOR_NODES has 3 floors; this "
+     "structure has N = 2"),
+    (f'opensees_script = "{DATA / "dyke1996_elastic.py"}"', 'backend = "compiled"', "runs on backend 'fmu' or "
+     "'direct', not 'compiled'"),
+    (f'opensees_script = "{DATA / "dyke1996_elastic.py"}"\nmasses_kg = [1.0, 1.0, 1.0]', "",
+     "give it one way"),
+    (f'opensees_script = "{DATA / "dyke1996_elastic.py"}"\nopensees_substeps = 0', "", "must be an integer >= 1"),
+    ("opensees_substeps = 2", "", "goes with opensees_script"),
+])
+def test_a_bad_opensees_scenario_is_one_line_naming_file_key_and_rule(tmp_path, structure, simulation, expected):
+    write(tmp_path / "frame.txt", "")
+    write(tmp_path / "raises.py", "import openseespy.opensees as ops\nraise ValueError('boom')\n")
+    write(tmp_path / "nofloors.py", "import openseespy.opensees as ops\nops.model('basic', '-ndm', 1, '-ndf', 1)\n")
+    write(tmp_path / "nodamper.py", (DATA / "dyke1996_elastic.py").read_text(encoding="utf-8")
+          + "\nDAMPER_NODES = {1: (None, 99)}\n")
+    path = scenario_file(tmp_path, structure, simulation)
+    with pytest.raises(sc.ScenarioError) as info:
+        sc.load(path)
+    text = str(info.value)
+    assert "\n" not in text and str(path) in text and "[structure]" in text and expected in text
+    if "opensees_script" in structure:
+        assert "opensees_script" in text or "opensees_substeps" in text or "one way" in text
+
+
+def test_the_script_is_relative_to_the_scenario_file(tmp_path):
+    (tmp_path / "models").mkdir()
+    write(tmp_path / "models" / "frame.py", (DATA / "dyke1996_elastic.py").read_text(encoding="utf-8"))
+    s = sc.load(scenario_file(tmp_path, 'opensees_script = "models/frame.py"'))
+    assert sc.opensees_script_path(s) == (tmp_path / "models" / "frame.py").resolve()
+    assert ex.instances(s)["structure"] == "OpenSeesStructure"
+    # the controllers' nominal model is the script's floor model: here the published matrices
+    np.testing.assert_array_equal(sc.structure_matrices(s).K, sc.structure_matrices(sc.Scenario()).K)
+
+
+def shipped(name, **changes):
+    s = sc.load(name)
+    return sc.validate(s.replace(**changes), name) if changes else s
+
+
+def accel_stats(resp):
+    a = resp.abs_accel_m_per_s2
+    return np.max(np.abs(a), axis=0), np.sqrt(np.mean(a ** 2, axis=0))
+
+
+def test_opensees_elastic_against_shearframe_within_one_percent():
+    # the issue's bar: every floor's peak and RMS absolute acceleration within 1 % of the exact
+    # ZOH solution of the same building (the difference is Newmark's: a period error of
+    # (omega h)^2 / 12 and a held load integrated to second order; docs/opensees.md)
+    _, os_resp = ex.run_scenario(shipped("opensees_elastic", simulation={"backend": "direct"}), {})
+    _, sf_resp = ex.run_scenario(shipped("default", simulation={"backend": "direct"}), {})
+    (op, orms), (sp, srms) = accel_stats(os_resp), accel_stats(sf_resp)
+    assert np.max(np.abs(op / sp - 1)) < 0.01 and np.max(np.abs(orms / srms - 1)) < 0.01
+
+
+def test_the_fmu_backend_runs_the_same_physics_as_the_direct_one():
+    s = shipped("opensees_elastic", simulation={"duration_s": 0.5})
+    with ex.fmu_folder(3) as paths:
+        fmu, _ = ex.run_scenario(s, paths)
+    direct, _ = ex.run_scenario(s.replace(simulation={"backend": "direct"}), {})
+    assert fmu.info["backend"] == "fmu" and direct.info["backend"] == "direct"
+    for name in ("structure.absolute_acceleration[3]", "structure.drift[1]", "damper.force"):
+        np.testing.assert_array_equal(np.asarray(fmu[name]), np.asarray(direct[name]))
+
+
+@pytest.fixture(scope="module")
+def uncontrolled_nonlinear():
+    s = shipped("opensees_nonlinear", simulation={"backend": "direct"}, damper={"enabled": False})
+    result, resp = ex.run_scenario(s, {})
+    return s, result, resp
+
+
+def test_opensees_nonlinear_yields_uncontrolled_and_its_summary_says_so(uncontrolled_nonlinear):
+    s, _, resp = uncontrolled_nonlinear
+    summary = ex.run_summary(s, resp)
+    dy = np.array([6.7e-3, 3.8e-3, 2.4e-3])  # the script's YIELD_DRIFT_M (dyke1996_bilinear.py)
+    assert summary["yield_drift_m"] == pytest.approx(dy.tolist(), rel=0, abs=0)
+    # the summary (from its peaks) against the criteria module on the histories
+    np.testing.assert_allclose(summary["peak_ductility"], nc.ductility(resp.drift_m, dy), rtol=1e-15)
+    np.testing.assert_allclose(summary["normed_ductility"], nc.normed_ductility(resp.time_s, resp.drift_m, dy),
+                               rtol=1e-12)
+    np.testing.assert_allclose(summary["residual_drift_m"],
+                               nc.residual_drift(resp.time_s, resp.drift_m, ex.RESIDUAL_WINDOW_S), rtol=1e-15)
+    assert min(summary["peak_ductility"]) > 1.0  # every story yields under the record x2 (the issue's must-show)
+    assert summary["plastic_connections"] == nc.plastic_connections(resp.drift_m, dy) == 3
+
+
+def test_the_streamed_summary_equals_the_in_memory_one(uncontrolled_nonlinear, tmp_path):
+    # mr-cosim run summarises chunk by chunk and keeps only the last 2 s of drifts: small chunks
+    # make the residual drift's window span many of them
+    s, _, resp = uncontrolled_nonlinear
+    _, streamed = ex.run_scenario_to_file(s, {}, tmp_path / "r.arrow", chunk_rows=700)
+    whole = ex.run_summary(s, resp)
+    for key in ("residual_drift_m", "peak_ductility", "plastic_connections"):
+        np.testing.assert_allclose(streamed[key], whole[key], rtol=1e-12, atol=1e-18)
+
+
+def test_compare_shows_drift_residual_drift_and_ductility_for_every_strategy(tmp_path):
+    base = shipped("opensees_nonlinear", simulation={"backend": "direct", "duration_s": 2.5})
+    cases = [c for c in ex.COMPARE_CASES if c[0] in ("uncontrolled", "passive-vmax", "clipped-optimal", "adaptive")]
+    report = ex.compare(base, tmp_path, {}, cases=cases, motions=("El Centro",))
+    header = report["table"].splitlines()[0]
+    for column in ("peak drift [mm]", "residual drift [mm]", "peak ductility", "plastic stories", "J7", "J9", "J10"):
+        assert column in header
+    by_key = {c.key: c for c in report["cases"]}
+    unc = by_key["uncontrolled"]
+    for c in report["cases"]:
+        want = nc.nonlinear_criteria(c.response.time_s, c.response.drift_m, unc.response.drift_m,
+                                     c.summary["yield_drift_m"])
+        assert c.criteria["J7"] == pytest.approx(want["J7"], rel=1e-14)
+        assert c.criteria["J10"] == pytest.approx(want["J10"], rel=1e-14)
+        # J7 from the summaries: the largest peak ductility over the uncontrolled one's
+        assert c.criteria["J7"] == pytest.approx(max(c.summary["peak_ductility"])
+                                                 / max(unc.summary["peak_ductility"]), rel=1e-14)
+
+
+def test_a_linear_building_has_no_nonlinear_entries():
+    s = sc.Scenario()
+    assert ex.nonlinear_summary(s, {}, [0.0, 1.0], [[0.0] * 3] * 2) == {}
+
+
+def test_an_ensemble_of_an_opensees_scenario_runs_on_the_direct_backend(tmp_path):
+    spec_text = ('samples = 1\nstrategies = ["uncontrolled", "passive-vmax"]\nscenario = "opensees_nonlinear"\n'
+                 'duration_s = 0.5\n[damper.scatter]\nc0a = 0.2\n')
+    spec = ensemble.load_spec(write(tmp_path / "e.toml", spec_text))
+    assert spec.resolved_backend() == "direct"
+    row = ensemble.run_sample(spec, 0, {})
+    assert set(row["results"]) == {"uncontrolled", "passive-vmax"}
+    with pytest.raises(ensemble.EnsembleError, match="OpenSees model"):
+        ensemble.load_spec(write(tmp_path / "bad.toml", spec_text + "[structure]\nmasses = 0.1\n"))
+
+
+@pytest.mark.slow
+def test_the_ssp_carries_the_script_and_libcosim_runs_it_as_our_jacobi_master(tmp_path):
+    pytest.importorskip("libcosimpy")
+    import zipfile
+
+    from cosim import ssp
+
+    s = shipped("opensees_elastic", simulation={"duration_s": 0.5, "order": "jacobi"})
+    with ex.fmu_folder(3) as paths:
+        path = ssp.export_scenario_ssp(tmp_path / "os.ssp", paths, s)
+        with zipfile.ZipFile(path) as z:
+            assert "resources/OpenSeesStructure.fmu" in z.namelist()
+        names = ["structure.absolute_acceleration[1]", "structure.drift[3]", "damper.force"]
+        theirs = ssp.run_libcosim_isolated(path, names)
+        ours, _ = ex.run_scenario(s, paths)
+    for name in names:
+        a, b = np.asarray(theirs[name]), np.asarray(ours[name])[1:len(theirs[name]) + 1]
+        # libcosim's integer-nanosecond clock differs from k h in the last bits (cosim/ssp.py)
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * np.max(np.abs(b)))
