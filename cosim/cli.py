@@ -642,5 +642,25 @@ def main(argv=None) -> int:
         return 2
 
 
+def command() -> None:
+    """The console entry point ``mr-cosim``: :func:`main`, then the process ends with its status.
+
+    OpenSees prints "Process 0 Terminating" when the process ends (openseespy 3.7, whatever its
+    log settings); after a command that loaded it, the process's standard output and error are
+    closed to further writes first, so that the command's own output (and a one-line error) is
+    all it prints.
+    """
+    status = main()
+    if "openseespy.opensees" in sys.modules:
+        import os
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+    sys.exit(status)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    command()

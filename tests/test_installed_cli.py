@@ -19,13 +19,17 @@ from pathlib import Path
 
 import pytest
 
-from cosim import cli, ensemble, ground_motions, tune
+from cosim import cli, ensemble, experiments, ground_motions, tune
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = Path(sys.executable).with_name("mr-cosim")
 DATA = ROOT / "cosim" / "data"
 #: what the checkout ships, read from its data folders (a file added there is run here too)
 SCENARIOS = sorted(p.stem for p in (DATA / "scenarios").glob("*.toml"))
+#: the shipped scenarios whose structure is an OpenSees model (they run on fmu and direct only)
+OPENSEES_SCENARIOS = sorted(p.stem for p in (DATA / "scenarios").glob("*.toml")
+                            if "opensees_script" in p.read_text(encoding="utf-8"))
+LINEAR_SCENARIOS = [name for name in SCENARIOS if name not in OPENSEES_SCENARIOS]
 ENSEMBLES = sorted(p.stem for p in (DATA / "ensembles").glob("*.toml"))
 STUDIES = sorted(p.stem for p in (DATA / "studies").glob("*.toml"))
 RECORDS = ["elcentro", "elcentro-peer", "elcentro-usgs", *ground_motions.RECORDS]
@@ -67,12 +71,83 @@ def test_the_shipped_lists_are_there():
     assert "default" in SCENARIOS and ENSEMBLES == ["default", "held-out", "six_story"] and STUDIES == ["default", "quick"]
 
 
-@pytest.mark.parametrize("name", SCENARIOS)
+@pytest.mark.parametrize("name", LINEAR_SCENARIOS)
 def test_every_shipped_scenario_runs_on_the_compiled_backend(name, tmp_path):
     out = mr_cosim("run", name, "--backend", "compiled", "--out", str(tmp_path / "out"), cwd=tmp_path)
     assert "wrote" in out
     data = json.loads((tmp_path / "out" / f"{name}.json").read_text(encoding="utf-8"))
     assert data["run"]["backend"] == "compiled"
+
+
+def test_the_opensees_scenarios_are_shipped():
+    assert OPENSEES_SCENARIOS == ["asce3_nonlinear", "opensees_elastic", "opensees_nonlinear"]
+
+
+@pytest.mark.parametrize("name", OPENSEES_SCENARIOS)
+def test_every_shipped_opensees_scenario_runs_on_the_direct_backend_and_not_the_compiled_one(name, tmp_path):
+    # the scripts are package data, found relative to the installed scenario file
+    out = mr_cosim("run", name, "--backend", "direct", "--out", str(tmp_path / "out"), cwd=tmp_path)
+    assert "residual drift [mm]" in out
+    data = json.loads((tmp_path / "out" / f"{name}.json").read_text(encoding="utf-8"))
+    assert data["run"]["backend"] == "direct" and "residual_drift_m" in data["metrics"]
+    proc = subprocess.run([str(SCRIPT), "run", name, "--backend", "compiled", "--out", str(tmp_path / "c")],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=120, env={**os.environ, "PYTHONPATH": ""})
+    assert proc.returncode != 0 and "not 'compiled'" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_an_opensees_scenario_runs_on_the_fmu_backend(tmp_path):
+    out = mr_cosim("run", "opensees_nonlinear", "--backend", "fmu", "--out", str(tmp_path / "out"), cwd=tmp_path)
+    assert "peak ductility" in out
+    data = json.loads((tmp_path / "out" / "opensees_nonlinear.json").read_text(encoding="utf-8"))
+    assert data["run"]["backend"] == "fmu"
+
+
+def test_compare_ensemble_tune_and_ssp_on_an_opensees_scenario(tmp_path):
+    # a short copy of opensees_nonlinear next to its own copy of the script
+    (tmp_path / "frame.py").write_text((DATA / "opensees" / "dyke1996_bilinear.py").read_text(encoding="utf-8"),
+                                       encoding="utf-8")
+    scen = tmp_path / "os.toml"
+    scen.write_text('[simulation]\nbackend = "direct"\nduration_s = 1.5\n[structure]\nopensees_script = "frame.py"\n'
+                    '[ground_motion]\namplitude_scale = 2.0\n', encoding="utf-8")
+    out = mr_cosim("compare", str(scen), "--out", str(tmp_path / "c"), cwd=tmp_path)
+    assert "peak ductility" in out and "residual drift [mm]" in out
+    data = json.loads((tmp_path / "c" / "compare.json").read_text(encoding="utf-8"))
+    assert {c["case"] for c in data["cases"]} == {key for key, _, _ in experiments.COMPARE_CASES}
+    assert all("J7" in c["criteria"] for c in data["cases"] if c["case"] != "uncontrolled")
+    spec = tmp_path / "e.toml"
+    spec.write_text('samples = 2\nstrategies = ["uncontrolled", "adaptive"]\nscenario = "os.toml"\nduration_s = 1.0\n'
+                    '[damper.scatter]\nc0a = 0.2\n', encoding="utf-8")
+    out = mr_cosim("ensemble", str(spec), "--workers", "1", "--out", str(tmp_path / "e"), cwd=tmp_path)
+    assert "2 samples (2 new)" in out
+    study = tmp_path / "t.toml"
+    study.write_text(textwrap.dedent("""
+        budget = 10
+        population = 5
+        candidates = 1
+        strategies = ["passive"]
+        scenario = "os.toml"
+        [[train]]
+        label = "noise"
+        source = "band-limited"
+        duration_s = 0.5
+        rms_m_per_s2 = 0.5
+        [[validation]]
+        label = "El Centro"
+        source = "elcentro"
+        [[test]]
+        label = "Kanai-Tajimi"
+        source = "kanai-tajimi"
+        duration_s = 0.5
+        rms_m_per_s2 = 0.5
+        seed = 2
+        [space.passive]
+        "passive_voltage" = [0.0, 2.25, "linear"]
+    """), encoding="utf-8")
+    out = mr_cosim("tune", str(study), "--workers", "1", "--out", str(tmp_path / "t"), cwd=tmp_path)
+    assert "| passive | tuned |" in out
+    mr_cosim("ssp", str(tmp_path / "os.ssp"), "--scenario", str(scen), cwd=tmp_path)
+    with zipfile.ZipFile(tmp_path / "os.ssp") as zf:
+        assert "resources/OpenSeesStructure.fmu" in zf.namelist()
 
 
 @pytest.mark.parametrize("record", RECORDS)
