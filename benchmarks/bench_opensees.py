@@ -1,6 +1,6 @@
 """The OpenSees structure: its accuracy against its references, the yielding frame, and its speed.
 
-Usage: python benchmarks/bench_opensees.py [--repeats R]
+Usage: python benchmarks/bench_opensees.py [--repeats R] [--parts 12345]
 
 Prints (every figure of docs/opensees.md comes from here):
 
@@ -153,11 +153,18 @@ STRATEGIES_IN_ORDER = list(law.STRATEGIES.items())  # (name, code), the law's or
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--parts", default="12345", help="which parts to run (default: all, 12345)")
     args = parser.parse_args(argv)
     quake = elcentro().scaled(time_scale=0.2)
     ag = quake.on_grid(H)
     print(f"record: {quake.name}, {ag.size} steps of {H * 1e3:g} ms")
 
+    for part in (part1, part2, part3, part4, part5):
+        if part.__name__[-1] in args.parts:
+            part(args, quake, ag)
+
+
+def part1(args, quake, ag):
     print("\n1. elastic Dyke frame alone: largest |relative difference| of a floor's absolute acceleration")
     unit = run_unit(DYKE, ag)[:, 6:9]
     p, r = peak_rms_error(unit, opensees_alone(DYKE, ag))
@@ -167,9 +174,15 @@ def main(argv=None):
         p, r = peak_rms_error(run_unit(DYKE, ag, force, sub)[:, 6:9], ref)
         print(f"   vs exact ZOH, damper force prescribed, {sub} sub-step(s): peak {p:.3%}  RMS {r:.3%}")
 
+
+
+def part2(args, quake, ag):
     print("\n2. closed loop against ShearFrame (its own matrices as an OpenSees model), direct backend")
     with tempfile.TemporaryDirectory() as tmp:
-        m, c, k = sfm.mck_matrices(sfm.default_params(N))
+        # the matrices ShearFrame runs by default: the published ones (K22 = 13.7e5 N/m, not the
+        # shear-frame fit's 13.68e5)
+        b = sfm.default_matrices(N)
+        m, c, k = b.M, b.K, b.C
         script = spring_script(Path(tmp) / "same_matrices.py", m, k, c)
         for name, code in STRATEGIES_IN_ORDER:
             params = {"controller": {"strategy": code}}
@@ -186,6 +199,9 @@ def main(argv=None):
                 line.append(f"{sub} sub-step(s): peak {p:.3%} RMS {r:.3%}")
             print(f"   {name:30s} " + ";  ".join(line))
 
+
+
+def part3(args, quake, ag):
     print("\n3. yielding frame (dyke1996_bilinear.py), yield drift [mm]:", np.round(YIELD_DRIFT_M * 1e3, 2).tolist())
     rest = np.zeros(3000)
     for amp in (1.0, 2.0, 5.0):
@@ -206,6 +222,9 @@ def main(argv=None):
                   f"residual [mm] {np.round(residual(d) * 1e3, 3).tolist()}  "
                   f"ductility {np.round(nc.ductility(d, YIELD_DRIFT_M), 3).tolist()}")
 
+
+
+def part4(args, quake, ag):
     print("\n4. the ASCE 3-story building (asce3_sac_la.py), uncontrolled, El Centro at full time scale, 12 s, "
           "h = 10 ms, 2 sub-steps")
     ops = osf.import_opensees()
@@ -232,6 +251,9 @@ def main(argv=None):
         print(f"   x{amp:g}: peak drift ratio {np.round(ratio * 100, 2).tolist()} %, peak curvature ductility "
               f"{mu.max():.2f}, connections beyond first yield {int(np.sum(mu > 1))} of {mu.size}")
 
+
+
+def part5(args, quake, ag):
     print(f"\n5. speed, {ag.size} steps of the elastic frame alone, median of {args.repeats} [s]")
     times = {"OpenSees alone (analyze loop)": [], "unit stepped alone": [], "co-simulation, direct backend": []}
     for _ in range(args.repeats):

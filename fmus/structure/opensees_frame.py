@@ -78,9 +78,10 @@ __all__ = ["OpenSeesFrame", "OpenSeesScriptError", "OpenSeesStepError", "import_
 #: how to get openseespy (the project's optional extra)
 EXTRA_HINT = "pip install 'mr-cosim[opensees]'"
 
-# pattern and time-series tags of the unit's loads: far above what a model script uses
+# pattern, time-series and parameter tags of the unit's loads: far above what a model script uses
 _GROUND_TAG = 917_001
 _LOAD_TAG = 917_002
+_PARAMETER_TAG = 917_001  # the ground's factor; the damper nodes' loads follow
 _OWNER_ATTR = "_mr_cosim_owner"  # on the openseespy module: shared by every copy of this module
 
 
@@ -179,8 +180,8 @@ class OpenSeesFrame:
         if not self.script.is_file():
             raise OpenSeesScriptError(f"{self.script}: no such OpenSees model script")
         setattr(ops, _OWNER_ATTR, weakref.ref(self))
-        fd, self._log_path = tempfile.mkstemp(prefix="mr_cosim_opensees_", suffix=".log")
-        os.close(fd)
+        # the log stays open: its end (lseek) is where a step's messages start
+        self._log_fd, self._log_path = tempfile.mkstemp(prefix="mr_cosim_opensees_", suffix=".log")
         try:
             self._load(dict(parameters or {}), n_stories)
         except BaseException:
@@ -272,6 +273,7 @@ class OpenSeesFrame:
             if below in index:
                 gamma[index[below], story - 1] += 1.0
         self._gamma_over_m = gamma / masses[:, None]
+        self._gamma_over_m_rows = self._gamma_over_m.tolist()
         self._floor_index = index
         self._mass_nodes = [(node, ops.nodeMass(node, dof)) for node in ops.getNodeTags()
                             if len(ops.nodeDisp(node)) >= dof and ops.nodeMass(node, dof) > 0.0]
@@ -290,10 +292,62 @@ class OpenSeesFrame:
                 setup(ops)
         except Exception as exc:
             raise self._fail(f"setup_analysis raised {type(exc).__name__}: {exc}{self._new_log()}") from None
+        # the jump of the held loads carried by loads (the default Newmark average acceleration,
+        # exact for it) or by moving the committed accelerations (a script's own integrator)
+        self._carry_jump = setup is None
+        self._add_patterns(floors, dampers, dof)
         self._ag = 0.0  # ground acceleration of the last step
-        self._f = np.zeros(n)  # damper forces of the last step
-        self._has_patterns = False
+        self._f_list = [0.0] * n  # damper forces of the last step
         self._read_state()
+
+    def _add_patterns(self, floors, dampers, dof) -> None:
+        """The unit's two load patterns, made once: the ground's ``UniformExcitation`` (a
+        ``Constant`` series of factor 1; its ``factor`` parameter is the held value) and a
+        ``Plain`` pattern with one nodal load per damper node (each a ``loadAtNode`` parameter)."""
+        ops = self.ops
+        ops.timeSeries("Constant", _GROUND_TAG, "-factor", 1.0)
+        ops.pattern("UniformExcitation", _GROUND_TAG, dof, "-accel", _GROUND_TAG, "-fact", 1.0)
+        ops.parameter(_PARAMETER_TAG, "loadPattern", _GROUND_TAG, "factor")
+        ops.updateParameter(_PARAMETER_TAG, 0.0)
+        ops.timeSeries("Constant", _LOAD_TAG, "-factor", 1.0)
+        ops.pattern("Plain", _LOAD_TAG, _LOAD_TAG)
+        nodes = []
+        for story, (below, above) in sorted(dampers.items()):
+            for node in (above, below):
+                if node is not None and node not in nodes:
+                    nodes.append(node)
+        n = len(floors)
+        #: per damper node: its load of unit damper forces (row of a nodes x N matrix)
+        self._load_map = np.zeros((len(nodes), n))
+        for story, (below, above) in dampers.items():
+            self._load_map[nodes.index(above), story - 1] -= 1.0
+            if below is not None:
+                self._load_map[nodes.index(below), story - 1] += 1.0
+        # the mass of a damper node's equation in the lateral DOF: its own and that of the nodes
+        # tied to it (equalDOF); 0: massless, no jump to carry
+        tied = {}
+        for retained in ops.getRetainedNodes():
+            for constrained in ops.getConstrainedNodes(retained):
+                tied.setdefault(int(retained), []).append(int(constrained))
+        self._node_mass = np.array([ops.nodeMass(node, dof) + sum(ops.nodeMass(c, dof) for c in tied.get(node, ())
+                                                                  if len(ops.nodeDisp(c)) >= dof)
+                                    for node in nodes])
+        self._load_params = []
+        for k, node in enumerate(nodes, start=1):
+            load = [0.0] * len(ops.nodeDisp(node))
+            ops.load(node, *load)
+            ops.parameter(_PARAMETER_TAG + k, "loadPattern", _LOAD_TAG, "loadAtNode", node, dof)
+            self._load_params.append(_PARAMETER_TAG + k)
+        self._load_nodes = nodes
+        #: per damper node: [(story index, sign)] of the damper loads on it
+        self._load_terms = [[(j, float(s)) for j, s in enumerate(row) if s != 0.0] for row in self._load_map]
+        self._node_mass = self._node_mass.tolist()
+        #: per floor: the index of its damper node, or None
+        self._floor_load_row = [nodes.index(node) if node in nodes else None for node in floors]
+        self._loads = [0.0] * len(nodes)  # the values the load parameters hold
+        self._damper_loads = [0.0] * len(nodes)  # the damper loads of the last step
+        self._d_ground = 0.0  # carried jump: OpenSees' committed acceleration - the true one, every mass
+        self._d_nodes = [0.0] * len(nodes)  # the same at each damper node, over the ground's
 
     @property
     def n_stories(self) -> int:
@@ -319,15 +373,19 @@ class OpenSeesFrame:
 
     def _log_size(self) -> int:
         try:
-            return os.path.getsize(self._log_path)
+            return os.lseek(self._log_fd, 0, os.SEEK_END)
         except OSError:
             return 0
 
     def _read_state(self) -> None:
-        ops, dof = self.ops, self.lateral_dof
-        self._x = np.array([ops.nodeDisp(node, dof) for node in self.floor_nodes])
-        self._v = np.array([ops.nodeVel(node, dof) for node in self.floor_nodes])
-        self._a = np.array([ops.nodeAccel(node, dof) for node in self.floor_nodes])
+        ops, dof, floors = self.ops, self.lateral_dof, self.floor_nodes
+        self._x = [ops.nodeDisp(node, dof) for node in floors]
+        self._v = [ops.nodeVel(node, dof) for node in floors]
+        a = [ops.nodeAccel(node, dof) for node in floors]
+        if self._carry_jump:  # OpenSees' accelerations carry the jump's offset
+            dg, dn = self._d_ground, self._d_nodes
+            a = [ai - dg - (dn[r] if r is not None else 0.0) for ai, r in zip(a, self._floor_load_row)]
+        self._a = a
 
     # -- stepping -----------------------------------------------------------------------------
     def step(self, ground_accel_m_per_s2: float, damper_forces_N: Sequence[float], dt_s: float) -> None:
@@ -354,46 +412,70 @@ class OpenSeesFrame:
             raise OpenSeesStepError(f"{self.failure} (no step after a failed one)")
         ops = self.ops
         ag = float(ground_accel_m_per_s2)
-        forces = np.asarray(damper_forces_N, dtype=float)
-        if forces.shape != (self.n_stories,):
-            raise ValueError(f"damper forces: {forces.size} given, {self.n_stories} needed")
-        if not (math.isfinite(ag) and np.all(np.isfinite(forces))):
+        forces = [float(f) for f in damper_forces_N]
+        if len(forces) != self.n_stories:
+            raise ValueError(f"damper forces: {len(forces)} given, {self.n_stories} needed")
+        if not (math.isfinite(ag) and all(map(math.isfinite, forces))):
             raise ValueError("ground acceleration and damper forces must be finite")
         if not (isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and dt_s > 0.0):
             raise ValueError(f"dt_s = {dt_s!r} s: must be finite and > 0")
-        if self._has_patterns:
-            for tag in (_GROUND_TAG, _LOAD_TAG):
-                ops.remove("loadPattern", tag)
-                ops.remove("timeSeries", tag)
-        dof = self.lateral_dof
-        ops.timeSeries("Constant", _GROUND_TAG, "-factor", ag)
-        ops.pattern("UniformExcitation", _GROUND_TAG, dof, "-accel", _GROUND_TAG)
-        ops.timeSeries("Constant", _LOAD_TAG, "-factor", 1.0)
-        ops.pattern("Plain", _LOAD_TAG, _LOAD_TAG)
-        ndf = {}
-        for story, (below, above) in self.damper_nodes.items():
-            f = forces[story - 1]
-            if f == 0.0:
-                continue
-            for node, sign in ((above, -1.0), (below, 1.0)):
-                if node is None:
-                    continue
-                k = ndf.setdefault(node, len(ops.nodeDisp(node)))
-                load = [0.0] * k
-                load[dof - 1] = sign * f
-                ops.load(node, *load)
-        self._has_patterns = True
-        self._jump_accelerations(ag - self._ag, forces - self._f)
+        # (plain floats: N is small, and numpy's per-call cost would be most of a step's time)
+        damper_loads = [sum(sign * forces[j] for j, sign in terms) for terms in self._load_terms]
         self._log_offset = self._log_size()  # a failure reports this step's messages only
-        status = ops.analyze(self.substeps, dt_s / self.substeps)
+        if self._carry_jump:
+            status = self._advance_carrying_jump(ag, damper_loads, dt_s)
+        else:
+            self._set_loads(ag, damper_loads)
+            self._jump_accelerations(ag - self._ag, np.subtract(forces, self._f_list))
+            status = ops.analyze(self.substeps, dt_s / self.substeps)
         if status != 0:
             self.failure = (f"{self.script}: t = {self.time_s!r} s: OpenSees did not converge in the step of {dt_s!r} s "
                             f"(analyze returned {status}){self._new_log() or '; OpenSees gave no message'}")
             raise OpenSeesStepError(self.failure)
         self._ag = ag
-        self._f = forces.copy()
+        self._f_list = forces
+        self._damper_loads = damper_loads
         self.time_s += dt_s
         self._read_state()
+
+    def _set_loads(self, ground_factor: float, loads: list) -> None:
+        """The held loads: the ground pattern's factor and the damper nodes' loads (changed ones only)."""
+        update = self.ops.updateParameter
+        update(_PARAMETER_TAG, ground_factor)
+        held = self._loads
+        for k, value in enumerate(loads):
+            if value != held[k]:
+                update(self._load_params[k], value)
+                held[k] = value
+
+    def _advance_carrying_jump(self, ag: float, damper_loads: list, dt_s: float) -> int:
+        """One communication step with the acceleration jump carried by loads (Newmark average acceleration).
+
+        With gamma = 1/2, beta = 1/4 the step's new displacement and velocity depend on the start
+        acceleration a_n only through the inertia term ``-M a_n`` of the equation of motion, so
+        starting from OpenSees' committed acceleration ``s`` with the extra load ``M (w - s)`` gives
+        exactly the step that starts from ``w``. Its computed end acceleration is then the true one
+        plus ``d = w - s``; so the next start needs ``d' = jump - d``, and within a step (no jump)
+        ``d' = -d`` at each sub-step. The ground's part is uniform over the masses (the factor of
+        the UniformExcitation pattern: ``-M (ag - d_g)``), the dampers' at their nodes' masses.
+        """
+        ops = self.ops
+        dg = -(ag - self._ag) - self._d_ground
+        dn = [(load - before) / m - d if m > 0.0 else 0.0
+              for load, before, m, d in zip(damper_loads, self._damper_loads, self._node_mass, self._d_nodes)]
+        masses = self._node_mass
+        h = dt_s / self.substeps
+        status = 0
+        for _ in range(self.substeps):
+            self._set_loads(ag - dg, [load + m * d for load, m, d in zip(damper_loads, masses, dn)])
+            status = ops.analyze(1, h)
+            if status != 0:
+                break
+            dg, dn = -dg, [-d for d in dn]
+        # after the last sub-step OpenSees' accelerations are the true ones plus the (dg, dn) it
+        # ran with, before the flip: keep those
+        self._d_ground, self._d_nodes = -dg, [-d for d in dn]
+        return status
 
     def _jump_accelerations(self, dag: float, df: np.ndarray) -> None:
         """Start the step from the acceleration of the held loads (ZOH: it jumps with them at t_k).
@@ -432,10 +514,14 @@ class OpenSeesFrame:
         ndarray
             [m/s2], floors bottom to top.
         """
-        df = np.asarray(damper_forces_N, dtype=float) - self._f
-        if not df.any():
-            return self._a + self._ag
-        return self._a + self._ag + self._gamma_over_m @ df
+        return np.array(self._absolute_acceleration(damper_forces_N))
+
+    def _absolute_acceleration(self, damper_forces_N) -> list:
+        ag = self._ag
+        df = [float(f) - g for f, g in zip(damper_forces_N, self._f_list)]
+        if not any(df):
+            return [a + ag for a in self._a]
+        return [a + ag + sum(g * d for g, d in zip(row, df)) for a, row in zip(self._a, self._gamma_over_m_rows)]
 
     def outputs(self, damper_forces_N: Sequence[float]) -> list[float]:
         """Every output, in :func:`output_names` order.
@@ -449,10 +535,10 @@ class OpenSeesFrame:
         -------
         list of float
         """
-        x, v = self._x.tolist(), self._v.tolist()
+        x, v = self._x, self._v
         drift = [b - a for a, b in zip([0.0] + x[:-1], x)]
         drift_v = [b - a for a, b in zip([0.0] + v[:-1], v)]
-        return x + v + self.absolute_acceleration_m_per_s2(damper_forces_N).tolist() + drift + drift_v
+        return x + v + self._absolute_acceleration(damper_forces_N) + drift + drift_v
 
     @property
     def displacement_m(self) -> np.ndarray:
@@ -462,7 +548,7 @@ class OpenSeesFrame:
         -------
         ndarray
         """
-        return self._x.copy()
+        return np.array(self._x)
 
     @property
     def velocity_m_per_s(self) -> np.ndarray:
@@ -472,7 +558,7 @@ class OpenSeesFrame:
         -------
         ndarray
         """
-        return self._v.copy()
+        return np.array(self._v)
 
     def close(self) -> None:
         """Release the process's OpenSees model (wipe it) so that another frame can be opened."""
@@ -485,6 +571,7 @@ class OpenSeesFrame:
             ops.wipe()
             setattr(ops, _OWNER_ATTR, None)
         try:
+            os.close(self._log_fd)
             os.remove(self._log_path)
         except OSError:
             pass
