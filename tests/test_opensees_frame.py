@@ -7,6 +7,7 @@ scipy.linalg.expm.
 """
 
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -215,3 +216,45 @@ def test_without_openseespy_the_error_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "openseespy.opensees", None)
     with pytest.raises(ModuleNotFoundError, match=r"pip install 'mr-cosim\[opensees\]'"):
         osf.import_opensees()
+
+
+@pytest.mark.parametrize("model, amplitude", [("dyke1996_elastic.py", 1.0), ("dyke1996_bilinear.py", 3.0)])
+@pytest.mark.parametrize("substeps", [1, 4])
+def test_the_jump_carried_by_loads_is_the_jump_of_the_committed_accelerations(tmp_path, model, amplitude, substeps):
+    # two implementations of the same held-input Newmark step: the default analysis carries the
+    # acceleration jump at each t_k by loads (no domainChange); a script's own setup_analysis
+    # (here the very same Newmark average acceleration) moves OpenSees' committed accelerations
+    # instead. Equal to round-off, elastic and yielding (x3: every story beyond yield), with a
+    # rough damper force in story 1 and a smooth one in story 3
+    script = Path(cosim.__file__).parent / "data" / "opensees" / model
+    own = tmp_path / f"own_{model}"
+    own.write_text(script.read_text(encoding="utf-8") + textwrap.dedent("""
+        def setup_analysis(ops):
+            ops.constraints("Transformation")
+            ops.numberer("RCM")
+            ops.system("BandGeneral")
+            ops.test("NormDispIncr", 1e-10, 50)
+            ops.algorithm("Newton")
+            ops.integrator("Newmark", 0.5, 0.25)
+            ops.analysis("Transient")
+    """), encoding="utf-8")
+    ag = amplitude * record(2.0)
+    rng = np.random.default_rng(3)
+    forces = np.column_stack([rng.uniform(-300.0, 300.0, ag.size), np.zeros(ag.size),
+                              100.0 * np.sin(np.arange(ag.size) * 0.02)])
+    out = []
+    for path in (script, own):
+        frame = osf.OpenSeesFrame(path, substeps=substeps)
+        try:
+            rows = []
+            for a, f in zip(ag, forces):
+                frame.step(a, f, H)
+                rows.append(frame.outputs(f))
+            out.append(np.array(rows))
+        finally:
+            frame.close()
+    carried, moved = out
+    scale = np.max(np.abs(moved), axis=0)
+    # round-off (measured 2e-14 to 5e-14): the two differ in the order of their additions, and
+    # where Newton iterates its test stops them at the same iterate
+    assert np.max(np.abs(carried - moved) / scale) < 1e-11
