@@ -179,16 +179,18 @@ def part1(args, quake, ag):
 def part2(args, quake, ag):
     print("\n2. closed loop against ShearFrame (its own matrices as an OpenSees model), direct backend")
     with tempfile.TemporaryDirectory() as tmp:
-        # the matrices ShearFrame runs by default: the published ones (K22 = 13.7e5 N/m, not the
-        # shear-frame fit's 13.68e5)
+        # the matrices ShearFrame runs by default: the published ones (K22 = 13.7e5 N/m)
         b = sfm.default_matrices(N)
-        m, c, k = b.M, b.K, b.C
-        script = spring_script(Path(tmp) / "same_matrices.py", m, k, c)
+        script = spring_script(Path(tmp) / "same_matrices.py", b.M, b.K, b.C)
+        # and the nearest shear frame's (K22 = 13.68e5 N/m), which this comparison once used by mistake
+        fit = sfm.BuildingMatrices.from_shear_frame(sfm.default_params(N))
+        fit_script = spring_script(Path(tmp) / "shear_frame_fit.py", fit.M, fit.K, fit.C)
+        cols = [f"structure.absolute_acceleration[{i}]" for i in (1, 2, 3)]
+        switches = {}
         for name, code in STRATEGIES_IN_ORDER:
             params = {"controller": {"strategy": code}}
             sf = CoSimulation({"structure": "ShearFrame", "damper": "MRDamper", "controller": "MRController"},
                               ground=quake, backend="direct", n_stories=N, parameters=params).run(quake.duration_s)
-            cols = [f"structure.absolute_acceleration[{i}]" for i in (1, 2, 3)]
             r_ = np.column_stack([sf[c_] for c_ in cols])
             line = []
             for sub in (1, 4):
@@ -197,8 +199,26 @@ def part2(args, quake, ag):
                                    fmu_paths={"OpenSeesStructure": script}).run(quake.duration_s)
                 p, r = peak_rms_error(np.column_stack([got[c_] for c_ in cols]), r_)
                 line.append(f"{sub} sub-step(s): peak {p:.3%} RMS {r:.3%}")
+                if name == "clipped-optimal":
+                    switches[f"same matrices, {sub} sub-step(s)"] = (got, p, r)
             print(f"   {name:30s} " + ";  ".join(line))
-
+            if name == "clipped-optimal":
+                clipped = sf
+                for sub in (1, 4):
+                    got = CoSimulation(MODELS, connections(), ground=quake, backend="direct", n_stories=N,
+                                       parameters=dict(params, structure={"substeps": sub}),
+                                       fmu_paths={"OpenSeesStructure": fit_script}).run(quake.duration_s)
+                    p, r = peak_rms_error(np.column_stack([got[c_] for c_ in cols]), r_)
+                    switches[f"shear-frame fit (K22 13.68e5), {sub} sub-step(s)"] = (got, p, r)
+        print("   clipped-optimal: its voltage (0 or v_max) against ShearFrame's, step by step")
+        v_ref = np.asarray(clipped["controller.voltage"])
+        t = np.asarray(clipped.time)
+        for label, (got, p, r) in switches.items():
+            v = np.asarray(got["controller.voltage"])
+            differ = np.flatnonzero(v != v_ref)
+            first = f"first at t = {t[differ[0]]:.3f} s" if differ.size else "none"
+            print(f"   {label:42s} voltage differs at {differ.size:4d} of {v.size} steps ({first}); "
+                  f"peak {p:.3%} RMS {r:.3%}")
 
 
 def part3(args, quake, ag):

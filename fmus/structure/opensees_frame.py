@@ -339,8 +339,9 @@ class OpenSeesFrame:
             ops.parameter(_PARAMETER_TAG + k, "loadPattern", _LOAD_TAG, "loadAtNode", node, dof)
             self._load_params.append(_PARAMETER_TAG + k)
         self._load_nodes = nodes
-        #: per damper node: [(story index, sign)] of the damper loads on it
-        self._load_terms = [[(j, float(s)) for j, s in enumerate(row) if s != 0.0] for row in self._load_map]
+        #: (damper node index, story index, sign) of each damper load on a node
+        self._load_terms = [(k, j, float(s)) for k, row in enumerate(self._load_map) for j, s in enumerate(row)
+                            if s != 0.0]
         self._node_mass = self._node_mass.tolist()
         #: per floor: the index of its damper node, or None
         self._floor_load_row = [nodes.index(node) if node in nodes else None for node in floors]
@@ -420,7 +421,10 @@ class OpenSeesFrame:
         if not (isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and dt_s > 0.0):
             raise ValueError(f"dt_s = {dt_s!r} s: must be finite and > 0")
         # (plain floats: N is small, and numpy's per-call cost would be most of a step's time)
-        damper_loads = [sum(sign * forces[j] for j, sign in terms) for terms in self._load_terms]
+        damper_loads = [0.0] * len(self._load_nodes)
+        for k, j, sign in self._load_terms:
+            if forces[j]:
+                damper_loads[k] += sign * forces[j]
         self._log_offset = self._log_size()  # a failure reports this step's messages only
         if self._carry_jump:
             status = self._advance_carrying_jump(ag, damper_loads, dt_s)
@@ -467,7 +471,7 @@ class OpenSeesFrame:
         h = dt_s / self.substeps
         status = 0
         for _ in range(self.substeps):
-            self._set_loads(ag - dg, [load + m * d for load, m, d in zip(damper_loads, masses, dn)])
+            self._set_loads(ag - dg, [load + m * d if d else load for load, m, d in zip(damper_loads, masses, dn)])
             status = ops.analyze(1, h)
             if status != 0:
                 break
