@@ -217,8 +217,11 @@ def part2(args, quake, ag):
             v = np.asarray(got["controller.voltage"])
             differ = np.flatnonzero(v != v_ref)
             first = f"first at t = {t[differ[0]]:.3f} s" if differ.size else "none"
-            print(f"   {label:42s} voltage differs at {differ.size:4d} of {v.size} steps ({first}); "
-                  f"peak {p:.3%} RMS {r:.3%}")
+            upto = differ[0] if differ.size else v.size
+            d_ref, d = np.asarray(clipped["structure.drift[1]"])[:upto], np.asarray(got["structure.drift[1]"])[:upto]
+            before = np.max(np.abs(d - d_ref)) / np.max(np.abs(d_ref))
+            print(f"   {label:42s} voltage differs at {differ.size:4d} of {v.size} steps ({first}; story-1 drift "
+                  f"before it within {before:.3%}); peak {p:.3%} RMS {r:.3%}")
 
 
 def part3(args, quake, ag):
