@@ -599,9 +599,10 @@ def opensees_script_path(s: Scenario) -> Optional[Path]:
 
 
 def automatic_backend(s: Scenario) -> str:
-    """The backend of choice for ``s`` where none is asked for: ``direct`` for an OpenSees
-    structure (the compiled loop runs the linear structure only), else
-    :func:`cosim.master.backends.automatic` (``compiled`` where a C compiler can build the loop).
+    """The backend of choice for ``s`` where none is asked for:
+    :func:`cosim.master.backends.automatic` (``compiled`` where a C compiler can build the loop,
+    else ``fmu``) where that backend runs the scenario's structure, else :func:`fastest_backend`
+    (an OpenSees structure: ``direct``).
 
     Parameters
     ----------
@@ -612,16 +613,16 @@ def automatic_backend(s: Scenario) -> str:
     -------
     str
     """
-    if s.structure.opensees_script:
-        return "direct"
     from .master import backends
 
-    return backends.automatic(s.structure.stories)
+    name = backends.automatic(s.structure.stories)
+    return name if backends.get(name).runs_any_structure or not s.structure.opensees_script else fastest_backend(s)
 
 
 def fastest_backend(s: Scenario) -> str:
-    """The fastest backend that runs ``s``: ``compiled`` (the whole loop in C; without a C
-    compiler the master falls back to ``direct``), ``direct`` for an OpenSees structure.
+    """The fastest backend that runs ``s``: one that batches runs (``compiled``, the whole loop in
+    C; without a C compiler the master falls back to ``direct``) where it runs the structure,
+    else the in-process one (``direct``, for an OpenSees structure).
 
     Parameters
     ----------
@@ -632,7 +633,10 @@ def fastest_backend(s: Scenario) -> str:
     -------
     str
     """
-    return "direct" if s.structure.opensees_script else "compiled"
+    from .master import backends
+
+    able = [cls for cls in backends.BACKEND_TYPES.values() if cls.runs_any_structure or not s.structure.opensees_script]
+    return next((cls for cls in able if cls.batches), next(cls for cls in able if not cls.runs_fmus)).name
 
 
 def _check_opensees(s: Scenario, w: str) -> None:
@@ -645,10 +649,13 @@ def _check_opensees(s: Scenario, w: str) -> None:
         raise _fail(w, "opensees_script", st.opensees_script, "expected an openseespy script, a .py file")
     if not path.is_file():
         raise _fail(w, "opensees_script", st.opensees_script, f"no such file ({path})")
-    if s.simulation.backend == "compiled":
-        raise _fail(w, "opensees_script", st.opensees_script, "runs on backend 'fmu' or 'direct', not 'compiled' (the "
-                    "compiled loop is the linear structure's exact step in C; an OpenSees model is stepped by "
-                    "OpenSees)")
+    from .master import backends
+
+    if not backends.get(s.simulation.backend).runs_any_structure:
+        able = [name for name, cls in backends.BACKEND_TYPES.items() if cls.runs_any_structure]
+        raise _fail(w, "opensees_script", st.opensees_script, f"runs on backend {' or '.join(map(repr, able))}, not "
+                    f"{s.simulation.backend!r} (the compiled loop is the linear structure's exact step in C; an "
+                    "OpenSees model is stepped by OpenSees)")
     from .buildings import opensees as osb
 
     try:

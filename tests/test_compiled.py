@@ -72,7 +72,17 @@ def test_numpy_blas_is_found_here():
     assert uses_numpy_blas(), compiled.blas_source(3)
 
 
-@pytest.mark.parametrize("name", sorted(sc.shipped_scenarios()))
+def _linear_shipped_scenarios():
+    """The shipped scenarios the compiled loop runs (not those of an OpenSees structure)."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python < 3.11
+        import tomli as tomllib
+    return [name for name, path in sorted(sc.shipped_scenarios().items())
+            if "opensees_script" not in tomllib.loads(path.read_text(encoding="utf-8")).get("structure", {})]
+
+
+@pytest.mark.parametrize("name", _linear_shipped_scenarios())
 def test_every_shipped_scenario_is_bit_identical_to_direct(name):
     direct, comp = both(sc.load(name))
     assert direct.info["n_steps"] == comp.info["n_steps"] > 5000  # whole records, not a prefix

@@ -16,6 +16,7 @@ from pythonfmu import Fmi2Slave
 
 from fmus import fmu_support as fmi
 from fmus.structure import opensees_frame as osf
+from fmus.structure.structure_outputs import StructureOutputs
 
 
 def variable_table(n_stories: int) -> list:
@@ -62,7 +63,7 @@ def _variable_table(n_stories: int) -> tuple:
     return tuple(table)
 
 
-class OpenSeesStructure(Fmi2Slave):
+class OpenSeesStructure(StructureOutputs, Fmi2Slave):
     """A user's OpenSees model (openseespy script in the resources) as the structure."""
 
     author = fmi.AUTHOR
@@ -79,36 +80,14 @@ class OpenSeesStructure(Fmi2Slave):
         script = options.get("opensees_script", "")
         self.script = Path(resources) / script if resources and script else None
         self.table = variable_table(n)
-        self.frame = None
-        self._out = [0.0] * (5 * n)
-        outputs = {}
-        for spec in self.table:
-            if spec.causality == "output":
-                outputs[spec.name] = self._output_getter(len(outputs))
-        self.w = fmi.Wiring(self, self.table, getters=outputs)
+        # outputs: StructureOutputs (osf.output_names order)
+        self.w = fmi.Wiring(self, self.table, getters=self._output_getters(self.table))
         self._in = self.w.indices(["ground_acceleration"] + [f"damper_force[{i}]" for i in range(1, n + 1)])
         self._substeps = self.w.indices(["substeps"])[0]
-
-    def _output_getter(self, j):
-        out = self._out
-
-        def get():
-            if self.w.inputs_changed:
-                self._refresh()
-            return out[j]
-
-        return get
 
     def _forces(self):
         v = self.w.values
         return [v[i] for i in self._in[1:]]
-
-    def _refresh(self):
-        w = self.w
-        forces = self._forces()
-        if self.frame is not None and all(fmi.finite(f) for f in forces):
-            self._out[:] = self.frame.outputs(forces)
-        w.inputs_changed = False
 
     def exit_initialization_mode(self):
         def build():

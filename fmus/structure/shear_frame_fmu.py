@@ -12,6 +12,7 @@ from pythonfmu import Fmi2Slave
 
 from fmus import fmu_support as fmi
 from fmus.structure import shear_frame_models as sfm
+from fmus.structure.structure_outputs import StructureOutputs
 
 #: (FMU parameter base name, unit, what, attribute of BuildingMatrices)
 MATRIX_PARAMETERS = (("mass_matrix", "kg", "Mass matrix", "M"),
@@ -116,7 +117,7 @@ def _variable_table(n_stories: int) -> tuple:
     return tuple(table)
 
 
-class ShearFrame(Fmi2Slave):
+class ShearFrame(StructureOutputs, Fmi2Slave):
     """N-floor linear building, exact zero-order-hold update (matrix exponential per step size)."""
 
     author = fmi.AUTHOR
@@ -131,43 +132,11 @@ class ShearFrame(Fmi2Slave):
         self.n_stories = int(options.get("n_stories", 3))
         n = self.n_stories
         self.table = variable_table(n)
-        self._out = [0.0] * (5 * n)  # [x, x', xa'', drift, drift velocity], sfm.output_names order
-        self.frame = None
-        outputs = {}
-        for spec in self.table:
-            if spec.causality == "output":
-                outputs[spec.name] = self._output_getter(len(outputs))
-        self._out_names = list(outputs)
-        self.w = fmi.Wiring(self, self.table, getters=outputs)
+        # outputs [x, x', xa'', drift, drift velocity] (sfm.output_names order): StructureOutputs
+        self.w = fmi.Wiring(self, self.table, getters=self._output_getters(self.table))
         w = self.w
         self._in = w.indices(["ground_acceleration"] + [f"damper_force[{j}]" for j in range(1, n + 1)])
         self._par = [w.indices(matrix_parameter_names(base, n)) for base, _, _, _ in MATRIX_PARAMETERS]
-
-    # -- outputs: computed from the state and the damper force currently set ------------------
-    def _output_getter(self, j):
-        out = self._out
-
-        def get():
-            if self.w.inputs_changed:
-                self._refresh()
-            return out[j]
-
-        return get
-
-    def _refresh(self):
-        w = self.w
-        v = w.values
-        forces = [v[i] for i in self._in[1:]]
-        if self.frame is not None and all(fmi.finite(f) for f in forces):
-            out = self.frame.outputs(forces)
-            bad = next((j for j, y in enumerate(out) if not fmi.finite(y)), None)
-            if bad is None:
-                self._out[:] = out
-            else:  # the next step with these forces is refused (ShearFrame.step)
-                given = ", ".join(f"damper_force[{j}] = {f!r} N" for j, f in enumerate(forces, start=1) if f != 0.0)
-                w.log_error(f"{given or 'damper forces 0'}: {self._out_names[bad]} = {out[bad]!r} at the current "
-                            "state, not finite; the outputs keep their previous values")
-        w.inputs_changed = False
 
     # -- FMI ------------------------------------------------------------------------------------
     def exit_initialization_mode(self):

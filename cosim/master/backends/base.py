@@ -26,11 +26,14 @@ class Backend:
     batches : bool
         It runs many prepared systems in one call (:meth:`prepare`, :meth:`run_batch`,
         :meth:`result_of`).
+    runs_any_structure : bool
+        It runs any structure model (an OpenSees one too), not only the linear ShearFrame.
     """
 
     name = ""
     runs_fmus = False
     batches = False
+    runs_any_structure = True
 
     def check_models(self, sim) -> None:
         """Raise ValueError unless the backend can run every model of ``sim``.

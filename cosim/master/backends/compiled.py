@@ -1062,6 +1062,7 @@ class CompiledBackend(DirectBackend):
 
     name = "compiled"
     batches = True
+    runs_any_structure = False  # the loop in C is the linear structure's exact step
 
     def resolved(self, sim) -> DirectBackend:
         check_system(sim)

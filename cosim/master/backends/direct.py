@@ -47,6 +47,7 @@ __all__ = [
     "Var",
     "DirectUnit",
     "DirectShearFrame",
+    "DirectStructure",
     "DirectMRDamper",
     "DirectMRController",
     "DirectOpenSeesStructure",
@@ -248,51 +249,41 @@ def _picker(indices: Sequence[int]) -> Callable[[Sequence[float]], list]:
 # ---------------------------------------------------------------------------------------------
 # ShearFrame
 # ---------------------------------------------------------------------------------------------
-class DirectShearFrame(DirectUnit):
-    """ShearFrame.fmu semantics on :class:`fmus.structure.shear_frame_models.ShearFrame`.
+class DirectStructure(DirectUnit):
+    """The structure units' common adapter: a physics object with ``outputs(forces)`` and
+    ``step(xg, forces, h)`` behind the structure FMUs' interface (``ground_acceleration``,
+    ``damper_force[j]`` in; the floor outputs out).
 
-    Outputs ``[x_1..x_N, x'_1..x'_N, xa''_1..xa''_N, d_1..d_N, d'_1..d'_N]`` come from one
-    ``ShearFrame.outputs(damper_forces)`` call, recomputed on the first read after an input was
-    set or a step was made (the FMU getter's rule); a non-finite force, or outputs that would not
-    be finite, keep the previous values.
+    Outputs come from one ``frame.outputs(damper_forces)`` call, recomputed on the first read
+    after an input was set or a step was made (the FMU getter's rule); a non-finite force, or
+    outputs that would not be finite, keep the previous values. Subclasses set ``self.frame`` in
+    :meth:`_build`.
 
     Parameters
     ----------
     name : str
         Instance name.
     n_stories : int
-        Stories of the frame.
+        Floors.
     clock : list, optional
         One element: the master's current communication time.
+    table : sequence of VarSpec
+        The FMU's variables.
+    output_names : sequence of str
+        The outputs in the order ``frame.outputs`` returns them.
     """
 
-    model = "ShearFrame"
-
-    def __init__(self, name: str, n_stories: int = 3, clock: Optional[list] = None):
-        from fmus.structure import shear_frame_fmu as wiring
-        from fmus.structure import shear_frame_models as sfm
-
-        self._sfm = sfm
-        self._wiring = wiring
+    def __init__(self, name: str, n_stories: int, clock: Optional[list], table, output_names):
         self.n_stories = n = int(n_stories)
-        super().__init__(name, wiring.variable_table(n), clock)
+        super().__init__(name, table, clock)
         self._inputs = ["ground_acceleration"] + [f"damper_force[{j}]" for j in range(1, n + 1)]
         self.INPUT_UNITS = ("m/s2",) + ("N",) * n
         self._in = [self.variables[k].start for k in self._inputs]
-        self._out_names = sfm.output_names(n)
+        self._out_names = list(output_names)
         self._out_index = {nm: j for j, nm in enumerate(self._out_names)}
-        self._out = [0.0] * (5 * n)
+        self._out = [0.0] * len(self._out_names)
         self._dirty = True
         self.frame = None
-
-    def _build(self) -> None:
-        n, p = self.n_stories, self._param_values
-        mats = []
-        for base, _, _, _ in self._wiring.MATRIX_PARAMETERS:
-            names = self._wiring.matrix_parameter_names(base, n)
-            mats.append([[p[names[i * n + j]] for j in range(n)] for i in range(n)])
-        self.frame = self._sfm.ShearFrame(self._sfm.BuildingMatrices(*mats))
-        self._dirty = True
 
     def _refresh(self) -> None:
         forces = self._in[1:]
@@ -352,6 +343,43 @@ class DirectShearFrame(DirectUnit):
             self._dirty = True
 
         return step
+
+
+class DirectShearFrame(DirectStructure):
+    """ShearFrame.fmu semantics on :class:`fmus.structure.shear_frame_models.ShearFrame`.
+
+    Outputs ``[x_1..x_N, x'_1..x'_N, xa''_1..xa''_N, d_1..d_N, d'_1..d'_N]`` come from one
+    ``ShearFrame.outputs(damper_forces)`` call (:class:`DirectStructure`).
+
+    Parameters
+    ----------
+    name : str
+        Instance name.
+    n_stories : int
+        Stories of the frame.
+    clock : list, optional
+        One element: the master's current communication time.
+    """
+
+    model = "ShearFrame"
+
+    def __init__(self, name: str, n_stories: int = 3, clock: Optional[list] = None):
+        from fmus.structure import shear_frame_fmu as wiring
+        from fmus.structure import shear_frame_models as sfm
+
+        self._sfm = sfm
+        self._wiring = wiring
+        super().__init__(name, n_stories, clock, wiring.variable_table(int(n_stories)),
+                         sfm.output_names(int(n_stories)))
+
+    def _build(self) -> None:
+        n, p = self.n_stories, self._param_values
+        mats = []
+        for base, _, _, _ in self._wiring.MATRIX_PARAMETERS:
+            names = self._wiring.matrix_parameter_names(base, n)
+            mats.append([[p[names[i * n + j]] for j in range(n)] for i in range(n)])
+        self.frame = self._sfm.ShearFrame(self._sfm.BuildingMatrices(*mats))
+        self._dirty = True
 
 
 # ---------------------------------------------------------------------------------------------
@@ -660,14 +688,13 @@ class DirectMRController(DirectUnit):
 # ---------------------------------------------------------------------------------------------
 # OpenSeesStructure
 # ---------------------------------------------------------------------------------------------
-class DirectOpenSeesStructure(DirectUnit):
+class DirectOpenSeesStructure(DirectStructure):
     """OpenSeesStructure.fmu semantics on :class:`fmus.structure.opensees_frame.OpenSeesFrame`.
 
     The model script is the system's file of the model (``fmu_paths["OpenSeesStructure"]``): the
     ``.py`` script itself, or an ``OpenSeesStructure.fmu``, whose script is read from its
-    resources. Outputs come from one ``OpenSeesFrame.outputs(forces)`` call, recomputed on the
-    first read after an input was set or a step was made (the FMU getter's rule). :meth:`free`
-    releases the process's OpenSees model.
+    resources. Outputs come from one ``OpenSeesFrame.outputs(forces)`` call
+    (:class:`DirectStructure`). :meth:`free` releases the process's OpenSees model.
 
     Parameters
     ----------
@@ -686,20 +713,13 @@ class DirectOpenSeesStructure(DirectUnit):
     needs_model_file = True
 
     def __init__(self, name: str, n_stories: int = 3, clock: Optional[list] = None, model_file=None):
+        from fmus.structure import opensees_frame as osf
         from fmus.structure import opensees_structure_fmu as wiring
 
-        self.n_stories = n = int(n_stories)
-        super().__init__(name, wiring.variable_table(n), clock)
-        self.INPUT_UNITS = ("m/s2",) + ("N",) * n
-        self._inputs = ["ground_acceleration"] + [f"damper_force[{i}]" for i in range(1, n + 1)]
-        self._in = [self.variables[k].start for k in self._inputs]
-        self._out_names = [s.name for s in wiring.variable_table(n) if s.causality == "output"]
-        self._out_index = {nm: j for j, nm in enumerate(self._out_names)}
-        self._out = [0.0] * len(self._out_names)
-        self._dirty = True
+        super().__init__(name, n_stories, clock, wiring.variable_table(int(n_stories)),
+                         osf.output_names(int(n_stories)))
         self._model_file = model_file
         self._tmp = None
-        self.frame = None
 
     def _script(self):
         import json
@@ -730,63 +750,6 @@ class DirectOpenSeesStructure(DirectUnit):
         except (RuntimeError, ModuleNotFoundError) as exc:  # one line, as the FMU's
             raise ValueError(str(exc)) from None
         self._dirty = True
-
-    def _refresh(self) -> None:
-        forces = self._in[1:]
-        if self.frame is not None and all(_isfinite(f) for f in forces):
-            self._out = self.frame.outputs(forces)
-        self._dirty = False
-
-    def reader(self, names: Sequence[str]) -> Callable[[], list]:
-        if all(n in self._out_index for n in names):
-            pick = _picker([self._out_index[n] for n in names])
-
-            def read():
-                if self._dirty:
-                    self._refresh()
-                return pick(self._out)
-
-            return read
-        return self._generic_reader(names)
-
-    def _value_getter(self, name):
-        if name in self._out_index:
-            j = self._out_index[name]
-
-            def get():
-                if self._dirty:
-                    self._refresh()
-                return self._out[j]
-
-            return get
-        return super()._value_getter(name)
-
-    def writer(self, names: Sequence[str]) -> Callable[[Sequence[float]], None]:
-        self._check_names(names, ("input",), "set")
-        idx = [self._inputs.index(n) for n in names]
-        inp = self._in
-
-        def write(values):
-            for i, v in zip(idx, values):
-                inp[i] = v
-            self._dirty = True
-
-        return write
-
-    def stepper(self) -> Callable[[float, float], None]:
-        inp = self._in
-
-        def step(t, h):
-            for j, x in enumerate(inp):
-                if not -math.inf < x < math.inf:
-                    raise self.input_error(t, j, x)
-            try:
-                self.frame.step(inp[0], inp[1:], h)
-            except Exception as exc:
-                raise self.failed_step_error(t, exc) from exc
-            self._dirty = True
-
-        return step
 
     def free(self) -> None:
         if self.frame is not None:
