@@ -263,8 +263,12 @@ class OpenSeesScriptModel:
     Parameters
     ----------
     matrices : FloorMatrices
-        M, K, C of the floors (the model's initial, elastic state: the controllers' nominal
-        model and the metrics' floor masses), :func:`floor_matrices`.
+        M, K, C of the floors, the model's initial (elastic) state: the controllers' nominal
+        model and the metrics' floor masses. K and C condensed onto the floors
+        (:func:`floor_matrices`); M the floors' lumped masses (the script's ``FLOOR_MASSES``, or
+        the floor nodes' own), the mass each floor has in the co-simulation (a model's vertical
+        or rotational masses would otherwise leave small off-diagonal terms in a condensed M,
+        which a controller's model of lumped floors does not take).
     floor_nodes : tuple
         The script's ``FLOOR_NODES``.
     yield_drift_m : tuple or None
@@ -333,6 +337,7 @@ def _script_model(path: str, _size: int, _mtime: int, n_stories: Optional[int]) 
             if len(yield_drift) != frame.n_stories or not all(math.isfinite(v) and v > 0 for v in yield_drift):
                 raise ValueError(f"{path}: YIELD_DRIFT_M = {given!r}: must be {frame.n_stories} finite values > 0 "
                                  "(the yield drift of each story [m])")
-        return OpenSeesScriptModel(fm.matrices, tuple(frame.floor_nodes), yield_drift)
+        lumped = FloorMatrices(np.diag(frame.floor_masses_kg), fm.matrices.K, fm.matrices.C)
+        return OpenSeesScriptModel(lumped, tuple(frame.floor_nodes), yield_drift)
     finally:
         frame.close()
