@@ -188,3 +188,15 @@ def test_the_ssp_carries_the_script_and_libcosim_runs_it_as_our_jacobi_master(tm
         a, b = np.asarray(theirs[name]), np.asarray(ours[name])[1:len(theirs[name]) + 1]
         # libcosim's integer-nanosecond clock differs from k h in the last bits (cosim/ssp.py)
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * np.max(np.abs(b)))
+
+
+@pytest.mark.slow
+def test_every_strategy_runs_on_the_asce_frame(tmp_path):
+    # the shipped asce3_nonlinear's first second, every case of compare (the controllers' nominal
+    # model is the frame's linear floor model: every strategy must accept it)
+    base = shipped("asce3_nonlinear", simulation={"backend": "direct", "duration_s": 1.0})
+    report = ex.compare(base, tmp_path, {}, motions=("El Centro",))
+    assert [c.key for c in report["cases"]] == [key for key, _, _ in ex.COMPARE_CASES]
+    for c in report["cases"]:
+        assert c.result.time[-1] == pytest.approx(1.0, abs=1e-12)
+        assert np.all(np.isfinite(c.response.abs_accel_m_per_s2)) and "residual_drift_m" in c.summary
