@@ -37,17 +37,21 @@ are replaced by ``setup_analysis``.
 
 Each step
 ---------
-The ground acceleration is held over the step (a ``UniformExcitation`` pattern in the lateral DOF
-with a ``Constant`` time series of that value) and the damper forces are nodal loads held over
-the step (a ``Plain`` pattern with a ``Constant`` series); both patterns are replaced every step.
-Held inputs make the acceleration jump at t_k: before the step the committed accelerations are
-moved to the equilibrium with the new loads (``setNodeAccel`` and ``domainChange``; every mass in
-the lateral DOF changes by ``-dxg''``, a floor by ``(Gamma df)_i / m_i``), so that Newmark starts
-from the acceleration of the loads it integrates rather than of the previous step's (without
-this, a rough damper force is seen about half a step late, and the closed loop moves by a few
-per cent from the exact ZOH solution). The model is advanced by ``analyze(substeps, h / substeps)``. Relative displacements and
+The ground acceleration and the damper forces are held over the step. Two load patterns are made
+once: a ``UniformExcitation`` pattern in the lateral DOF (a ``Constant`` series of factor 1) and
+a ``Plain`` pattern with one nodal load per damper node; each step sets their values through
+OpenSees parameters (the pattern's ``factor``, each node's ``loadAtNode``; ``updateParameter``),
+which leaves the domain as it is, so the analysis is not set up again.
+Held inputs make the acceleration jump at t_k; Newmark must start from the acceleration of the
+loads it integrates rather than of the previous step's (without this, a rough damper force is
+seen about half a step late, and the closed loop moves by a few per cent from the exact ZOH
+solution). With the default analysis (Newmark average acceleration) the jump is carried by loads
+(:meth:`OpenSeesFrame._advance_carrying_jump`, exact for it); with a script's own
+``setup_analysis`` the committed accelerations are moved instead (``setNodeAccel`` and
+``domainChange``; every mass in the lateral DOF by ``-dxg''``, a floor by ``(Gamma df)_i / m_i``)
+and the model advanced by ``analyze(substeps, h / substeps)``. Relative displacements and
 velocities are OpenSees' (UniformExcitation works relative to the ground); the absolute
-acceleration is OpenSees' relative acceleration plus the ground acceleration of the last step.
+acceleration is the relative one plus the ground acceleration of the last step.
 
 Direct feedthrough: like ShearFrame, ``absolute_acceleration[i]`` is that of the current state
 with the damper forces currently set. The state is committed, so only the applied loads change:
