@@ -387,7 +387,12 @@ def cmd_ensemble(args) -> int:
     if args.backend:
         import dataclasses
 
+        from . import scenario as sc
+
         spec = dataclasses.replace(spec, backend=args.backend)
+        # a backend may not run the base scenario's structure: one line before any work
+        sc.validate(spec.base.replace(simulation={"backend": spec.resolved_backend()}),
+                    f"{args.spec} (--backend {args.backend}): scenario {spec.base_name!r}")
     out = Path(args.out) if args.out else DEFAULT_RESULTS / f"ensemble_{spec.name}"
     bar = tqdm(total=spec.samples, desc=f"ensemble {spec.name}", unit="sample", disable=None, mininterval=0.5)
 

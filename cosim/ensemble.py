@@ -524,6 +524,8 @@ def _check_runnable(spec: EnsembleSpec) -> None:
         lo, hi = fam.level_range
         for value in (lo, hi):
             s = spec.base.replace(ground_motion=fam.ground_motion(value, 0))
+            if spec.backend != "auto":  # a backend may not run the base's structure
+                s = s.replace(simulation={"backend": spec.backend})
             try:
                 sc.validate(s, f"{spec.origin} [[motion]] {k}")
                 if value == lo:

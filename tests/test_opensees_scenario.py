@@ -167,6 +167,8 @@ def test_an_ensemble_of_an_opensees_scenario_runs_on_the_direct_backend(tmp_path
     assert set(row["results"]) == {"uncontrolled", "passive-vmax"}
     with pytest.raises(ensemble.EnsembleError, match="OpenSees model"):
         ensemble.load_spec(write(tmp_path / "bad.toml", spec_text + "[structure]\nmasses = 0.1\n"))
+    with pytest.raises(ensemble.EnsembleError, match="not 'compiled'"):  # refused before any work
+        ensemble.load_spec(write(tmp_path / "compiled.toml", 'backend = "compiled"\n' + spec_text))
 
 
 @pytest.mark.slow
