@@ -1,4 +1,4 @@
-"""Monte Carlo ensembles on Dask (cosim/ensemble.py).
+"""Monte Carlo ensembles on Dask (cosim/ensemble/).
 
 The reference for every Dask run is the plain serial loop (``ensemble.run_serial``) on the same
 samples: the results must be equal bit for bit (``==`` on every float), whatever worker ran a
