@@ -277,7 +277,7 @@ def test_every_strategy_is_in_the_shipped_study_and_the_new_designs_run_on_a_sma
     assert set(sc.STRATEGIES) <= set(spec.strategies)
     for label in spec.strategies:
         assert spec.space(label)
-    shipped = tomllib.loads((Path(tune.__file__).parent / "data" / "studies" / "default.toml").read_text("utf-8"))
+    shipped = tomllib.loads(Path(tune.shipped_studies()["default"]).read_text("utf-8"))
     new = ["lyapunov", "decentralized-bang-bang", "maximum-energy-dissipation", "modulated-homogeneous-friction"]
     text = textwrap.dedent(TINY).replace('strategies = ["passive", "adaptive"]', f"strategies = {json.dumps(new)}")
     text = text.replace('ensemble = "default"\nensemble_samples = 3\n', "")
