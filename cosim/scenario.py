@@ -105,6 +105,7 @@ from fmus.controller.mr_controller_laws import STRATEGIES
 from fmus.damper.mr_damper_models import V_MAX_SPENCER_V
 
 from . import ground_motions as gm
+from . import strict_toml
 from . import stochastic_motions as stm
 from .master import BACKENDS, ORDERS
 
@@ -337,7 +338,7 @@ _SECTIONS = {"simulation": Simulation, "structure": Structure, "damper": Damper,
 
 
 def _fail(where: str, key: str, value: Any, expected: str) -> ScenarioError:
-    return ScenarioError(f"{where}: {key} = {value!r}: {expected}")
+    return strict_toml.fail(ScenarioError, where, key, value, expected)
 
 
 #: the matrix keys of ``[structure]`` (mass, stiffness, damping), as in a matrices file
@@ -380,23 +381,13 @@ def _typed(where, key, value, default):
             raise _fail(where, key, value, 'expected tables [story_parameters."j"] of name = value')
         return {story: _typed(where, f'story_parameters."{story}"', table, {}) for story, table in value.items()}
     if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise _fail(where, key, value, "expected true or false")
-        return value
+        return strict_toml.boolean(ScenarioError, where, key, value)
     if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise _fail(where, key, value, "expected an integer")
-        return value
+        return strict_toml.integer(ScenarioError, where, key, value)
     if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise _fail(where, key, value, "expected a number")
-        if not math.isfinite(value):
-            raise _fail(where, key, value, "expected a finite number")
-        return float(value)
+        return strict_toml.number(ScenarioError, where, key, value)
     if isinstance(default, str):
-        if not isinstance(value, str):
-            raise _fail(where, key, value, "expected a string")
-        return value
+        return strict_toml.string(ScenarioError, where, key, value)
     if isinstance(default, tuple):
         if not isinstance(value, list):
             raise _fail(where, key, value, "expected a list")
@@ -412,14 +403,11 @@ def _typed(where, key, value, default):
 
 
 def _section(where: str, cls, table) -> Any:
-    if not isinstance(table, dict):
-        raise _fail(where, cls.__name__, table, "expected a table")
     defaults = {f.name: (f.default if f.default is not dataclasses.MISSING else f.default_factory())
                 for f in dataclasses.fields(cls)}
+    strict_toml.check_keys(ScenarioError, where, table, defaults, name=cls.__name__)
     values = {}
     for key, value in table.items():
-        if key not in defaults:
-            raise ScenarioError(f"{where}: unknown key {key!r}; expected one of {sorted(defaults)}")
         values[key] = _typed(where, key, value, defaults[key])
     return cls(**values)
 

@@ -262,7 +262,7 @@ def test_ensemble_family_draws_amplitude_and_seed():
 @pytest.mark.parametrize("motion, words", [
     ({"rms_m_per_s2": 0.5}, ["rms_m_per_s2", "not used by source = 'rezaeian-dk'"]),
     ({"zeta_f": 2.0}, ["zeta_f = 2.0", "in (0, 1)"]),
-    ({"d5_95_s": "long"}, ["d5_95_s = 'long'", "finite number"]),
+    ({"d5_95_s": "long"}, ["d5_95_s = 'long'", "expected a number"]),
     ({}, ["duration_s = 10.0", "t_95 = 19.78 s"]),  # the families' default length is too short for the model's
 ])
 def test_ensemble_family_bad_keys(motion, words):

@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .. import experiments as ex, scenario as sc
+from .. import experiments as ex, scenario as sc, strict_toml
 from ..master import backends
 
 __all__ = ["EnsembleError", "EnsembleSpec", "MotionFamily", "RESULTS_FILE", "load_spec", "shipped_specs"]
@@ -40,7 +40,7 @@ class EnsembleError(ValueError):
 
 
 def _fail(where, key, value, expected) -> EnsembleError:
-    return EnsembleError(f"{where}: {key} = {value!r}: {expected}")
+    return strict_toml.fail(EnsembleError, where, key, value, expected)
 
 
 def _damper_short_names(plant: str) -> tuple:
@@ -51,6 +51,7 @@ def _damper_short_names(plant: str) -> tuple:
 
 
 def damper_prefix(plant: str) -> str:
+    """The MRDamper parameter prefix of a plant (``boucwen.`` or ``lugre.``)."""
     return "boucwen." if plant == "spencer1997" else "lugre."
 
 
@@ -251,33 +252,19 @@ def shipped_specs() -> dict:
 
 
 def _keys(where, table, allowed):
-    if not isinstance(table, dict):
-        raise EnsembleError(f"{where}: expected a table, got {table!r}")
-    for key in table:
-        if key not in allowed:
-            raise EnsembleError(f"{where}: unknown key {key!r}; expected one of {sorted(allowed)}")
+    strict_toml.check_keys(EnsembleError, where, table, allowed)
 
 
 def _int(where, key, value, low):
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise _fail(where, key, value, f"expected an integer >= {low}")
-    return value
+    return strict_toml.integer(EnsembleError, where, key, value, low)
 
 
 def _number(where, key, value, rule="> 0", ok=lambda v: v > 0):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise _fail(where, key, value, "expected a finite number")
-    if not ok(value):
-        raise _fail(where, key, value, f"must be {rule}")
-    return float(value)
+    return strict_toml.number(EnsembleError, where, key, value, rule, ok)
 
 
 def _string(where, key, value, choices=None):
-    if not isinstance(value, str):
-        raise _fail(where, key, value, "expected a string")
-    if choices is not None and value not in choices:
-        raise _fail(where, key, value, f"expected one of {list(choices)}")
-    return value
+    return strict_toml.string(EnsembleError, where, key, value, choices)
 
 
 def _range(where, key, value):

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import scenario as sc
+from .. import scenario as sc, strict_toml
 
 __all__ = ["Dimension", "EVALUATIONS_FILE", "PENALTY", "REFERENCE_DESIGN", "StudyError", "StudySpec", "load_study", "shipped_studies", "study_from_dict"]
 
@@ -37,7 +37,7 @@ class StudyError(ValueError):
 
 
 def _fail(where, key, value, expected) -> StudyError:
-    return StudyError(f"{where}: {key} = {value!r}: {expected}")
+    return strict_toml.fail(StudyError, where, key, value, expected)
 
 
 @dataclass(frozen=True)
@@ -250,17 +250,11 @@ def load_study(path) -> StudySpec:
 
 
 def _int(where, key, value, low):
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise _fail(where, key, value, f"expected an integer >= {low}")
-    return value
+    return strict_toml.integer(StudyError, where, key, value, low)
 
 
 def _keys(where, table, allowed):
-    if not isinstance(table, dict):
-        raise _fail(where, "table", table, "expected a table")
-    for k in table:
-        if k not in allowed:
-            raise StudyError(f"{where}: unknown key {k!r}; expected one of {sorted(allowed)}")
+    strict_toml.check_keys(StudyError, where, table, allowed)
 
 
 def controller_parameters(n: int) -> dict:
