@@ -28,12 +28,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from cosim import experiments  # noqa: E402
+from cosim import experiments, runs  # noqa: E402
 from cosim import scenario as sc  # noqa: E402
 
 
 def one_run(s, paths, backend, duration):
-    sim, whole = experiments.simulation(s.replace(simulation={"backend": backend}), paths)
+    sim, whole = runs.simulation(s.replace(simulation={"backend": backend}), paths)
     duration = min(duration, whole)
     t0 = time.perf_counter()
     sim.run(duration)

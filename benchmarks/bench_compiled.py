@@ -29,13 +29,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from cosim import build, design, ensemble, experiments  # noqa: E402
+from cosim import build, design, ensemble, experiments, runs  # noqa: E402
 from cosim.master.backends import compiled  # noqa: E402
 from cosim import scenario as sc  # noqa: E402
 
 
 def one_run(s, paths, backend):
-    sim, duration = experiments.simulation(s.replace(simulation={"backend": backend}), paths)
+    sim, duration = runs.simulation(s.replace(simulation={"backend": backend}), paths)
     t0 = time.perf_counter()
     sim.run(duration)
     return time.perf_counter() - t0, duration

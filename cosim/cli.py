@@ -175,17 +175,9 @@ def _load_scenario(path, backend=None):
 
 def _fmus_for(s, args):
     """The FMU folder context of a run: built (or --fmus) for the FMU backend, none otherwise."""
-    import contextlib
+    from . import runs
 
-    from . import experiments
-    from .master import backends
-
-    if not backends.get(s.simulation.backend).runs_fmus:
-        if args.native_controller:
-            raise ValueError(f"--native-controller runs MRControllerNative.fmu: it needs backend 'fmu', not "
-                             f"{s.simulation.backend!r} (the compiled backend already runs the C law)")
-        return contextlib.nullcontext({})
-    return experiments.fmu_folder(s.structure.stories, args.fmus, args.native_controller)
+    return runs.fmus_for(s, args.fmus, args.native_controller)
 
 
 def _run_imports(s, fmt) -> tuple:
@@ -226,16 +218,15 @@ def cmd_run(args) -> int:
     int
         Exit status.
     """
-    from . import experiments
+    from . import runs
 
     s = _load_scenario(args.scenario, args.backend)
     out = Path(args.out) if args.out else DEFAULT_RESULTS / s.name
     motion = _ground_motion_while_importing(s, args.format)  # a bad record fails here, before anything is written
-    with _fmus_for(s, args) as paths:
-        steps = int(round(experiments.duration_of(s, motion) / s.simulation.step_s))
-        data_path = out / f"{s.name}{TIME_HISTORY_SUFFIXES[args.format]}"  # its folder made when the run starts
-        result, summary = experiments.run_scenario_to_file(s, paths, data_path, args.format,
-                                                           progress_bars(s.name, steps), motion)
+    steps = int(round(runs.duration_of(s, motion) / s.simulation.step_s))
+    data_path = out / f"{s.name}{TIME_HISTORY_SUFFIXES[args.format]}"  # its folder made when the run starts
+    result, summary = runs.run(s, fmus=args.fmus, native_controller=args.native_controller, path=data_path,
+                               fmt=args.format, progress=progress_bars(s.name, steps), motion=motion)
     json_path = result.write_json(out / f"{s.name}.json", scenario=s.to_dict(), metrics=summary)
     rows = result.info["time_histories"]["rows"]
     print(f"{s.name}: {rows} rows, {result.info.get('wall_time_s', float('nan')):.2f} s wall time")

@@ -451,3 +451,96 @@ def response_of(result, s: sc.Scenario) -> metrics.Response:
         **({"damper_force_N": None, "damper_velocity_m_per_s": None, "damper_stroke_m": None} | damper))
 
 
+
+
+def fmus_for(s: sc.Scenario, fmu_dir: Optional[Path] = None, native_controller: bool = False):
+    """The FMUs a run of ``s`` loads: for a backend that runs FMUs, those in ``fmu_dir`` or freshly
+    built (:func:`fmu_folder`); for the others, none.
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario (its backend and stories).
+    fmu_dir : Path, optional
+        A folder of prebuilt FMUs.
+    native_controller : bool
+        Run the controller from MRControllerNative.fmu (the FMU backend only).
+
+    Returns
+    -------
+    contextmanager
+        Entered, model name -> ``.fmu`` path (``{}`` for a backend that loads no FMU).
+    """
+    import contextlib
+
+    from .master import backends
+
+    if not backends.get(s.simulation.backend).runs_fmus:
+        if native_controller:
+            raise ValueError(f"--native-controller runs MRControllerNative.fmu: it needs backend 'fmu', not "
+                             f"{s.simulation.backend!r} (the compiled backend already runs the C law)")
+        return contextlib.nullcontext({})
+    return fmu_folder(s.structure.stories, fmu_dir, native_controller)
+
+
+def _scenario_of(scenario) -> sc.Scenario:
+    if isinstance(scenario, sc.Scenario):
+        return scenario
+    return sc.load_referenced(str(scenario), ".")
+
+
+def run(scenario, *, backend: Optional[str] = None, fmus=None, native_controller: bool = False, path=None,
+        fmt: Optional[str] = None, progress: Optional[Callable] = None, motion=None) -> tuple:
+    """Run one scenario: turn it into a :class:`~cosim.master.CoSimulation`, run it, return the result.
+
+    The one way the project runs a scenario (``mr-cosim run``, :func:`cosim.experiments.compare`
+    through :func:`run_scenario`, the benchmarks):
+
+    >>> import cosim
+    >>> result, summary = cosim.run("default", backend="compiled")  # doctest: +SKIP
+    >>> result["structure.absolute_acceleration[1]"]  # doctest: +SKIP
+
+    Parameters
+    ----------
+    scenario : Scenario or str or Path
+        A :class:`~cosim.scenario.Scenario`, a scenario file (TOML) or a shipped scenario's name
+        (``"default"``, ``"dyke1996"``, ...).
+    backend : str, optional
+        Instead of the scenario's ``[simulation] backend``: ``"fmu"``, ``"direct"`` or ``"compiled"``.
+    fmus : dict or Path, optional
+        The FMU backend's FMUs: model name -> ``.fmu``, or a folder of prebuilt FMUs (default:
+        built into a temporary folder for the run). The other backends load none.
+    native_controller : bool
+        Run the controller from MRControllerNative.fmu (the C build; FMU backend only).
+    path : str or Path, optional
+        Stream the time histories to this file (Arrow or CSV) as the run goes, instead of keeping
+        them in memory (:func:`run_scenario_to_file`).
+    fmt : str, optional
+        With ``path``: ``"arrow"`` or ``"csv"`` (default: from the suffix).
+    progress : callable, optional
+        ``progress(k, n_steps)``.
+    motion : GroundMotion, optional
+        The scenario's ground motion, if the caller made it already.
+
+    Returns
+    -------
+    tuple
+        ``(result, summary)``: the :class:`~cosim.master.CoSimResult` (streamed to ``path``: without
+        rows, its ``info["time_histories"]`` naming the file) and the metrics summary
+        (:func:`cosim.metrics.summary`), or None if the scenario's outputs leave out signals the
+        metrics need.
+    """
+    s = _scenario_of(scenario)
+    if backend:
+        s = s.replace(simulation={"backend": backend})
+    import contextlib
+
+    fmu_files = contextlib.nullcontext(fmus) if isinstance(fmus, dict) else fmus_for(s, fmus, native_controller)
+    with fmu_files as paths:
+        if path is not None:
+            return run_scenario_to_file(s, paths, path, fmt, progress, motion)
+        sim, duration = simulation(s, paths, motion)
+        result = sim.run(duration, record=list(s.simulation.outputs) or None, decimation=s.simulation.decimation,
+                         progress=progress)
+        result, response = _with_response(result, s)
+        return result, (metrics.summary(response) if response is not None else None)
