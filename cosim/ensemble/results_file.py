@@ -71,6 +71,7 @@ def append_jsonl(fh, obj) -> None:
 
 
 def check_header(path: Path, header: dict | None, spec_hash: str) -> None:
+    """Refuse a results file written for another spec (its header's spec hash)."""
     if header is not None and header.get("spec_hash") != spec_hash:
         raise EnsembleError(
             f"{path}: holds results of another spec or FMU version (spec hash {header.get('spec_hash')!r}, "

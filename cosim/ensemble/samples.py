@@ -138,6 +138,7 @@ _WORKER_FMUS: dict = {}
 
 
 def fmu_bundle(fmu_paths: dict, n_stories: int) -> dict:
+    """The FMU files' bytes and a key naming them, sent once to each worker."""
     from .. import build
 
     files = {m: Path(fmu_paths[m]).read_bytes() for m in ("ShearFrame", "MRDamper", "MRController")}
