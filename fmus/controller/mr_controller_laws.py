@@ -44,6 +44,7 @@ from scipy import linalg
 
 from ..constants import DEFAULT_STEP_S
 from ..damper import mr_damper_models as dm
+from ..damper.mr_damper_models import physical_from_theta, theta_from_physical  # the one theta map
 from ..structure import shear_frame_models as sfm
 
 __all__ = [
@@ -434,45 +435,6 @@ def check_building_matrices(m, c, k, names=("M", "C", "K")) -> tuple:
         out.append(arr)
     return tuple(out)
 
-
-
-def theta_from_physical(physical: Sequence[float], sigma_1_N_s_per_m: float) -> tuple:
-    """``theta_M = (sa, s0, s1 a0, s1 + s2, sb)`` from ``(sa, s0, a0, s2, sb)`` (paper eq 3).
-
-    Parameters
-    ----------
-    physical : sequence of float
-        ``(sa, s0, a0, s2, sb)``.
-    sigma_1_N_s_per_m : float
-        The fixed s1 [N s/m].
-
-    Returns
-    -------
-    tuple of float
-    """
-    sa, s0, a0, s2, sb = (float(v) for v in physical)
-    s1 = float(sigma_1_N_s_per_m)
-    return (sa, s0, s1 * a0, s1 + s2, sb)
-
-
-def physical_from_theta(theta: Sequence[float], sigma_1_N_s_per_m: float) -> tuple:
-    """``(sa, s0, a0, s2, sb)`` from ``theta_M`` with s1 fixed: ``a0 = theta3/s1``,
-    ``s2 = theta4 - s1`` (DESIGN.md sec 2).
-
-    Parameters
-    ----------
-    theta : sequence of float
-        ``theta_M``.
-    sigma_1_N_s_per_m : float
-        The fixed s1 [N s/m].
-
-    Returns
-    -------
-    tuple of float
-    """
-    t1, t2, t3, t4, t5 = (float(v) for v in theta)
-    s1 = float(sigma_1_N_s_per_m)
-    return (t1, t2, t3 / s1, t4 - s1, t5)
 
 
 #: Reference motion of the balanced coordinates: the paper's identification test (Fig. 3),

@@ -46,6 +46,8 @@ import numpy as np
 __all__ = [
     "V_MAX_SPENCER_V",
     "LuGreParams",
+    "theta_from_physical",
+    "physical_from_theta",
     "BoucWenParams",
     "PRESETS",
     "PRESET_SOURCES",
@@ -99,6 +101,47 @@ def _nonfinite_input(name: str, value: float, unit: str) -> ValueError:
 # --------------------------------------------------------------------------------------------
 # parameters
 # --------------------------------------------------------------------------------------------
+# The LuGre model's linear parameters theta_M (paper eq 3) and the physical ones: the one map,
+# used by LuGreParams and by the controller's identification (mr_controller_laws).
+def theta_from_physical(physical: Sequence[float], sigma_1_N_s_per_m: float) -> tuple:
+    """``theta_M = (sa, s0, s1 a0, s1 + s2, sb)`` from ``(sa, s0, a0, s2, sb)`` (paper eq 3).
+
+    Parameters
+    ----------
+    physical : sequence of float
+        ``(sa, s0, a0, s2, sb)``.
+    sigma_1_N_s_per_m : float
+        The fixed s1 [N s/m].
+
+    Returns
+    -------
+    tuple of float
+    """
+    sa, s0, a0, s2, sb = (float(v) for v in physical)
+    s1 = float(sigma_1_N_s_per_m)
+    return (sa, s0, s1 * a0, s1 + s2, sb)
+
+
+def physical_from_theta(theta: Sequence[float], sigma_1_N_s_per_m: float) -> tuple:
+    """``(sa, s0, a0, s2, sb)`` from ``theta_M`` with s1 fixed: ``a0 = theta3/s1``,
+    ``s2 = theta4 - s1`` (DESIGN.md sec 2).
+
+    Parameters
+    ----------
+    theta : sequence of float
+        ``theta_M``.
+    sigma_1_N_s_per_m : float
+        The fixed s1 [N s/m].
+
+    Returns
+    -------
+    tuple of float
+    """
+    t1, t2, t3, t4, t5 = (float(v) for v in theta)
+    s1 = float(sigma_1_N_s_per_m)
+    return (t1, t2, t3 / s1, t4 - s1, t5)
+
+
 @dataclass(frozen=True)
 class LuGreParams:
     """Modified LuGre damper parameters, paper eqs (1)-(2), units of DESIGN.md sec 2.
@@ -164,16 +207,9 @@ class LuGreParams:
         -------
         ndarray
         """
-        return np.array(
-            [
-                self.sigma_a_N_per_m,
-                self.sigma_0_N_per_m_V,
-                self.sigma_1_N_s_per_m * self.a0_per_m,
-                self.sigma_1_N_s_per_m + self.sigma_2_N_s_per_m,
-                self.sigma_b_N_s_per_m_V,
-            ],
-            dtype=float,
-        )
+        physical = (self.sigma_a_N_per_m, self.sigma_0_N_per_m_V, self.a0_per_m, self.sigma_2_N_s_per_m,
+                    self.sigma_b_N_s_per_m_V)
+        return np.array(theta_from_physical(physical, self.sigma_1_N_s_per_m), dtype=float)
 
     @classmethod
     def from_theta(cls, theta: Sequence[float], sigma_1_N_s_per_m: float) -> "LuGreParams":
@@ -200,14 +236,9 @@ class LuGreParams:
         s1 = _check_real("sigma_1_N_s_per_m", sigma_1_N_s_per_m, "N s/m")
         _check("sigma_1_N_s_per_m", s1, "N s/m", s1 > 0.0,
                "must be finite and > 0 (a0 = theta3 / s1)")
-        return cls(
-            sigma_a_N_per_m=th[0],
-            sigma_0_N_per_m_V=th[1],
-            sigma_1_N_s_per_m=s1,
-            sigma_2_N_s_per_m=th[3] - s1,
-            sigma_b_N_s_per_m_V=th[4],
-            a0_per_m=th[2] / s1,
-        )
+        sa, s0, a0, s2, sb = physical_from_theta(th, s1)
+        return cls(sigma_a_N_per_m=sa, sigma_0_N_per_m_V=s0, sigma_1_N_s_per_m=s1, sigma_2_N_s_per_m=s2,
+                   sigma_b_N_s_per_m_V=sb, a0_per_m=a0)
 
 
 @dataclass(frozen=True)
