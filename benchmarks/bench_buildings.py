@@ -28,8 +28,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from cosim import experiments, runs  # noqa: E402
-from cosim import scenario as sc  # noqa: E402
+from cosim.studies import experiments  # noqa: E402
+from cosim import runs
+from cosim.scenarios import scenario as sc  # noqa: E402
 
 
 def one_run(s, paths, backend, duration):

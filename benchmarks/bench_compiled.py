@@ -8,7 +8,7 @@ Usage: python benchmarks/bench_compiled.py [--repeats R] [--evaluations E] [--ch
    repeat so that the ratios are measured under the same load; the wall time is that of
    ``CoSimulation.run`` (the compiled backend's parameter checks and preparation included).
    Target: compiled RTF >= 300.
-2. Tuning-objective evaluations per second (:mod:`cosim.design`: El Centro plus the 10 s random
+2. Tuning-objective evaluations per second (:mod:`cosim.studies.design`: El Centro plus the 10 s random
    motion, 16.2 simulated seconds per evaluation; the adaptive strategy with varied reference
    damping) on a Dask LocalCluster of 1 and of 2 worker processes, chunks of C parameter sets
    per task (one batch call of the compiled loop each), after a warm-up task per worker.
@@ -29,9 +29,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from cosim import build, design, ensemble, experiments, runs  # noqa: E402
+from cosim.builds import build  # noqa: E402
+from cosim.studies import design, ensemble, experiments
+from cosim import runs
 from cosim.master.backends import compiled  # noqa: E402
-from cosim import scenario as sc  # noqa: E402
+from cosim.scenarios import scenario as sc  # noqa: E402
 
 
 def one_run(s, paths, backend):

@@ -31,8 +31,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from cosim import build, experiments  # noqa: E402
-from cosim import scenario as sc  # noqa: E402
+from cosim.builds import build  # noqa: E402
+from cosim.studies import experiments
+from cosim.scenarios import scenario as sc  # noqa: E402
 from cosim.master import CoSimulation  # noqa: E402
 
 

@@ -24,7 +24,8 @@ from pathlib import Path
 
 from distributed import LocalCluster
 
-from cosim import build, ensemble, experiments
+from cosim.builds import build
+from cosim.studies import ensemble, experiments
 
 
 def main(argv=None) -> int:

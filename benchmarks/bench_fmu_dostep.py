@@ -18,8 +18,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from cosim import build  # noqa: E402
-from cosim.fmi_host import FmuInstance  # noqa: E402
+from cosim.builds import build  # noqa: E402
+from cosim.builds.fmi_host import FmuInstance  # noqa: E402
 
 SIGNALS = {"m": (2e-3, 2.0), "m/s": (2e-2, 2.0), "m/s2": (1.0, 3.0), "N": (200.0, 1.5), "V": (1.0, 1.0)}
 

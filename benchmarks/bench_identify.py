@@ -5,12 +5,12 @@ Usage: python benchmarks/bench_identify.py [--repeats R] [--duration S] [--rate 
 For each model (LuGre, Bouc-Wen): a synthetic record of S seconds at HZ (default 20 s, 3 kHz;
 the tests' recipe: the project's own damper with perturbed preset parameters, a 0-50 Hz stroke of
 1 mm rms, voltage switching between 0 and 2.25 V, 1 % noise on force and displacement, velocity
-derived from the displacement) is written as CSV, then :func:`cosim.identify.identify` runs on it
+derived from the displacement) is written as CSV, then :func:`cosim.identification.identify` runs on it
 R times (reading, checks, every start, the fit to convergence, the LuGre fit for the controller's
 estimates, the paper's adaptive route; not the writing of the outputs). Prints the median and the
 fastest wall time, and the held-out force NRMSE.
 
-Also one simulation of the fit window (70 %; the fastest of 4) by each backend of :func:`cosim.identify.simulate`:
+Also one simulation of the fit window (70 %; the fastest of 4) by each backend of :func:`cosim.identification.simulate`:
 the C port (``mrc_damper_series``) and the Python damper classes, the reason the fit runs in C.
 """
 

@@ -26,8 +26,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_cosim import one_run  # noqa: E402
 from bench_fmu_dostep import bench  # noqa: E402
 
-from cosim import build, native  # noqa: E402
-from cosim import scenario as sc  # noqa: E402
+from cosim.builds import build  # noqa: E402
+from cosim import native
+from cosim.scenarios import scenario as sc  # noqa: E402
 
 
 

@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import cosim  # noqa: E402
 from cosim import nonlinear_criteria as nc  # noqa: E402
-from cosim.ground_motions import elcentro  # noqa: E402
+from cosim.scenarios.ground_motions import elcentro  # noqa: E402
 from cosim.master import CoSimulation, Connection  # noqa: E402
 from fmus.controller import mr_controller_laws as law  # noqa: E402
 from fmus.structure import opensees_frame as osf  # noqa: E402

@@ -112,8 +112,8 @@ def csv_check(folder: Path, arrow_file: Path) -> str:
     """The streamed file against the CSV of the same run written the old way."""
     import numpy as np
 
-    from cosim import experiments
-    from cosim import scenario as sc
+    from cosim.studies import experiments
+    from cosim.scenarios import scenario as sc
     from cosim.master.results import read_time_histories
 
     s = sc.load(scenario_file(folder, "long", 600.0)).replace(simulation={"backend": "compiled"})

@@ -38,7 +38,7 @@ import numpy as np
 
 def _time_batch(spec, label, phase, points) -> tuple:
     """(CPU seconds, wall seconds) of one batch through the study's evaluator, in-process."""
-    from cosim import tune
+    from cosim.studies import tune
 
     with tempfile.TemporaryDirectory() as tmp, open(Path(tmp) / "rows.jsonl", "a", encoding="utf-8") as fh:
         ev = tune._Evaluator(spec, fh, {})
@@ -57,7 +57,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from scipy.stats import qmc
 
-    from cosim import tune
+    from cosim.studies import tune
 
     spec = tune.load_study(args.spec)
     per = spec.population * (spec.budget // spec.population)

@@ -12,11 +12,11 @@ from pathlib import Path
 DEFAULT_RESULTS = Path("results")
 #: ``cosim.master.BACKENDS`` (tests/test_startup.py checks that the two agree).
 BACKEND_CHOICES = ("fmu", "direct", "compiled")
-#: ``cosim.build.DEFAULT_OUT_DIR`` (tests/test_startup.py checks that the two agree).
+#: ``cosim.builds.build.DEFAULT_OUT_DIR`` (tests/test_startup.py checks that the two agree).
 DEFAULT_FMU_DIR = Path("build") / "fmus"
 #: ``cosim.master.results.SUFFIXES``, the first the default format (tests/test_startup.py checks).
 TIME_HISTORY_SUFFIXES = {"arrow": ".arrow", "csv": ".csv"}
-#: ``cosim.reproduce.REPRODUCTIONS`` (tests/test_startup.py checks that the two agree).
+#: ``cosim.studies.reproduce.REPRODUCTIONS`` (tests/test_startup.py checks that the two agree).
 REPRODUCTIONS = ("dyke1996",)
 FORMAT_HELP = ("file format of the time histories: arrow (default: an Arrow IPC file, exact, streamed as the run "
                "goes, read by pyarrow, pandas.read_feather, polars, R arrow) or csv (the same values as text, "
@@ -24,7 +24,7 @@ FORMAT_HELP = ("file format of the time histories: arrow (default: an Arrow IPC 
 
 
 def _positive_stories(text: str) -> int:
-    from . import build as fmu_build
+    from .builds import build as fmu_build
 
     try:
         value = int(text)
@@ -49,7 +49,7 @@ def cmd_build(args) -> int:
     int
         Exit status.
     """
-    from . import build as fmu_build
+    from .builds import build as fmu_build
 
     out = Path(args.out)
     models = fmu_build.available_models()
@@ -83,7 +83,7 @@ def cmd_docs(args) -> int:
     int
         0, or 1 when ``--check`` finds a stale section.
     """
-    from . import docs
+    from .builds import docs
 
     if not (docs.ROOT / "docs").is_dir():
         raise ValueError(f"{docs.ROOT}: not a checkout of mr-cosim (no docs/); run it from the source tree")
@@ -108,7 +108,7 @@ def cmd_validate(args) -> int:
     int
         0 if every FMU is clean, else 1.
     """
-    from . import build as fmu_build
+    from .builds import build as fmu_build
 
     folder = Path(args.dir)
     if not folder.is_dir():
@@ -165,7 +165,7 @@ def progress_bars(desc: str, total: int):
 
 
 def _load_scenario(path, backend=None):
-    from . import scenario as sc
+    from .scenarios import scenario as sc
 
     s = sc.load(path) if path else sc.Scenario(name="default")
     if backend:
@@ -196,7 +196,7 @@ def _ground_motion_while_importing(s, fmt):
     import importlib
     from concurrent.futures import ThreadPoolExecutor
 
-    from . import scenario as sc
+    from .scenarios import scenario as sc
 
     with ThreadPoolExecutor(max_workers=1) as pool:
         making = pool.submit(sc.ground_motion, s)
@@ -255,7 +255,7 @@ def cmd_compare(args) -> int:
     int
         Exit status.
     """
-    from . import experiments
+    from .studies import experiments
 
     s = _load_scenario(args.scenario, args.backend)
     out = Path(args.out) if args.out else DEFAULT_RESULTS / "compare"
@@ -281,7 +281,7 @@ def cmd_reproduce(args) -> int:
     int
         Exit status.
     """
-    from . import reproduce
+    from .studies import reproduce
 
     out = Path(args.out) if args.out else DEFAULT_RESULTS / "reproduce" / args.name
     report = reproduce.reproduce(args.name, out, backend=args.backend)
@@ -308,7 +308,7 @@ def cmd_hysteresis(args) -> int:
     int
         Exit status.
     """
-    from . import experiments
+    from .studies import experiments
 
     out = Path(args.out) if args.out else DEFAULT_RESULTS / "hysteresis"
     with experiments.fmu_folder(3, args.fmus) as paths:
@@ -334,7 +334,8 @@ def cmd_ssp(args) -> int:
     int
         Exit status.
     """
-    from . import experiments, ssp
+    from .studies import experiments
+    from .builds import ssp
 
     s = _load_scenario(args.scenario)
     out = Path(args.out)
@@ -362,7 +363,7 @@ def cmd_ensemble(args) -> int:
     """
     from tqdm import tqdm
 
-    from . import ensemble
+    from .studies import ensemble
 
     spec = ensemble.load_spec(args.spec)
     if args.backend:
@@ -410,7 +411,7 @@ def cmd_tune(args) -> int:
 
     from tqdm import tqdm
 
-    from . import tune
+    from .studies import tune
 
     spec = tune.load_study(args.spec)
     if args.budget is not None:

@@ -94,7 +94,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .ground_motions import STANDARD_GRAVITY_M_PER_S2
+from .scenarios.ground_motions import STANDARD_GRAVITY_M_PER_S2
 
 __all__ = [
     "Response",

@@ -358,7 +358,7 @@ def update_law_header(check: bool = False) -> bool:
     bool
         True if the header was (or, with ``check``, would be) changed.
     """
-    from .generated import replace_block
+    from .builds.generated import replace_block
 
     path = NATIVE_DIR / "src" / "mrc_law.h"
     old = path.read_text(encoding="utf-8")
@@ -465,7 +465,7 @@ def build_native_fmu(out_dir: Path | str = Path("build") / "fmus", n_stories: in
     Path
         The FMU written.
     """
-    from .build import check_stories
+    from .builds.build import check_stories
 
     check_stories(n_stories)
     mingw = shutil.which(MINGW_CC)

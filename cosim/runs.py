@@ -1,7 +1,7 @@
 """One scenario turned into a co-simulation and run: the scenario's instances and their
 parameters, its :class:`~cosim.master.CoSimulation`, the run (in memory or streamed to a file)
 and the :class:`~cosim.metrics.Response` of its result. :func:`cosim.run` is the public entry;
-the command line, the experiments (:mod:`cosim.experiments`), the studies and the benchmarks
+the command line, the experiments (:mod:`cosim.studies.experiments`), the studies and the benchmarks
 all run scenarios through here.
 """
 
@@ -15,7 +15,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from . import metrics
-from . import scenario as sc
+from .scenarios import scenario as sc
 from .master import CoSimulation, damper_instances
 
 
@@ -57,7 +57,7 @@ def fmu_folder(n_stories: int, fmu_dir: Optional[Path] = None, native_controller
     native_controller : bool
         Also build (or use) MRControllerNative.fmu, and run it as the controller.
     """
-    from . import build as fmu_build
+    from .builds import build as fmu_build
 
     with tempfile.TemporaryDirectory(prefix="mrcosim_fmus_") as tmp:
         if fmu_dir is not None:
@@ -103,7 +103,7 @@ def instances(s: sc.Scenario) -> dict:
 def instance_parameters(s: sc.Scenario, nominal: Optional[sc.Scenario] = None) -> dict:
     """Parameters per instance of :func:`instances`, with FMU names.
 
-    :func:`cosim.scenario.fmu_parameters` gives the structure's and one damper's and
+    :func:`cosim.scenarios.scenario.fmu_parameters` gives the structure's and one damper's and
     controller's parameters; here they go to every damper story, with the story's own
     overrides (``[damper.story_parameters."j"]``, ``[controller.story_parameters."j"]``) on top,
     and each controller is told its story (``damper_story``), the stories of the system's
@@ -155,7 +155,7 @@ def structure_params(s: sc.Scenario):
     For a scenario that gives the shear-frame keys (or none: then the default story values,
     :func:`fmus.structure.shear_frame_models.default_params`, which for 3 stories are the
     shear frame nearest the default building). The building itself is
-    :func:`cosim.scenario.structure_matrices`.
+    :func:`cosim.scenarios.scenario.structure_matrices`.
 
     Parameters
     ----------
@@ -493,7 +493,7 @@ def run(scenario, *, backend: Optional[str] = None, fmus=None, native_controller
         fmt: Optional[str] = None, progress: Optional[Callable] = None, motion=None) -> tuple:
     """Run one scenario: turn it into a :class:`~cosim.master.CoSimulation`, run it, return the result.
 
-    The one way the project runs a scenario (``mr-cosim run``, :func:`cosim.experiments.compare`
+    The one way the project runs a scenario (``mr-cosim run``, :func:`cosim.studies.experiments.compare`
     through :func:`run_scenario`, the benchmarks):
 
     >>> import cosim
@@ -503,7 +503,7 @@ def run(scenario, *, backend: Optional[str] = None, fmus=None, native_controller
     Parameters
     ----------
     scenario : Scenario or str or Path
-        A :class:`~cosim.scenario.Scenario`, a scenario file (TOML) or a shipped scenario's name
+        A :class:`~cosim.scenarios.scenario.Scenario`, a scenario file (TOML) or a shipped scenario's name
         (``"default"``, ``"dyke1996"``, ...).
     backend : str, optional
         Instead of the scenario's ``[simulation] backend``: ``"fmu"``, ``"direct"`` or ``"compiled"``.

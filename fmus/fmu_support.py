@@ -1,6 +1,6 @@
 """FMI wiring shared by the project's FMUs: variable tables, units, safe stepping, FMU state.
 
-This module is FMU plumbing, not physics. The builder (``cosim.build``) bundles it, with the
+This module is FMU plumbing, not physics. The builder (``cosim.builds.build``) bundles it, with the
 physics modules, inside every FMU under a package name unique to that FMU (FMUs loaded in one
 host process share one Python module cache, DESIGN.md section 5).
 
@@ -318,7 +318,7 @@ def hook_interpreter_shutdown(slave) -> None:
     runs the broken path early). Only in an embedded interpreter (a C host): a Python host keeps
     its ``dlclose`` (a process that loads hundreds of extracted copies, an ensemble, would keep
     each mapped) and calls ``finalizePythonInterpreter()`` itself after ``fmi2FreeInstance``
-    (``cosim.fmi_host.release_pythonfmu_state``). Linux only; never raises (a missing library
+    (``cosim.builds.fmi_host.release_pythonfmu_state``). Linux only; never raises (a missing library
     or function leaves the exit path as it was).
 
     Parameters

@@ -43,9 +43,9 @@ sys.path.insert(0, str(ROOT / "scripts"))
 
 import fit_lugre_to_spencer as base  # noqa: E402
 
-from cosim import experiments as ex  # noqa: E402
-from cosim import scenario as sc  # noqa: E402
-from cosim import tune  # noqa: E402
+from cosim.studies import experiments as ex  # noqa: E402
+from cosim.scenarios import scenario as sc  # noqa: E402
+from cosim.studies import tune  # noqa: E402
 
 MODULE_PATH = ROOT / "fmus" / "damper" / "mr_damper_models.py"
 POLICIES = (("passive 0 V", "passive", 0.0), ("passive 0.75 V", "passive", 0.75), ("passive 1.5 V", "passive", 1.5),

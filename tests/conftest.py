@@ -31,7 +31,8 @@ def pytest_make_collect_report(collector):
     outcome = yield
     _strict(outcome.get_result())
 
-from cosim import build, native
+from cosim.builds import build
+from cosim import native
 
 
 @pytest.fixture(scope="session")

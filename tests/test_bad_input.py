@@ -24,7 +24,7 @@ import math
 import pytest
 from fmpy import extract, read_model_description
 
-from cosim.fmi_host import FmuCallError, FmuInstance
+from cosim.builds.fmi_host import FmuCallError, FmuInstance
 from fmus.controller import mr_controller_fmu
 from fmus.damper import mr_damper_fmu
 from fmus.ground import ground_table_fmu

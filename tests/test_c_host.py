@@ -27,7 +27,7 @@ import pytest
 from fmpy import extract, read_model_description
 
 from cosim import native
-from cosim.fmi_host import FmuInstance
+from cosim.builds.fmi_host import FmuInstance
 from fmus.fmu_support import NO_EXIT_HOOK_ENV
 
 HARNESS_SRC = Path(__file__).parent / "c" / "fmi2_cs_harness.c"

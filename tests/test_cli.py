@@ -9,7 +9,7 @@ import pytest
 
 from fmpy import read_model_description
 
-from cosim import build as fmu_build
+from cosim.builds import build as fmu_build
 from cosim import cli, native
 from cosim.master.results import read_time_histories
 
@@ -98,7 +98,7 @@ def test_compare_table_matches_the_recorded_runs(tmp_path, fmu_dir, monkeypatch,
     """The summary table is recomputed here from the time histories compare wrote (CSV, read
     with numpy's own CSV reader), an independent path through the numbers: peak and RMS
     accelerations and J2."""
-    from cosim import experiments
+    from cosim.studies import experiments
 
     monkeypatch.setattr(experiments, "RANDOM_MOTION", {**experiments.RANDOM_MOTION, "duration_s": 0.6})
     scen = tmp_path / "base.toml"
@@ -129,7 +129,7 @@ def test_compare_table_matches_the_recorded_runs(tmp_path, fmu_dir, monkeypatch,
 
 
 def test_hysteresis(tmp_path, fmu_dir, capsys, monkeypatch):
-    from cosim import experiments
+    from cosim.studies import experiments
 
     out = tmp_path / "hys"
     report = experiments.hysteresis(out, {p.stem: p for p in fmu_dir.glob("*.fmu")}, duration_s=1.2)

@@ -6,12 +6,12 @@
   on the submodule only; a package is a dependency when a name of its ``__init__`` is imported;
 * no module outside ``cosim/master/backends/`` branches on a backend's name (``backend ==
   "fmu"``, ...): it asks the backend what it can do (``runs_fmus``, ``batches``).
-  ``cosim/identify/`` is left out: its ``"python"`` / ``"compiled"`` are the fit's own
+  ``cosim/identification/`` is left out: its ``"python"`` / ``"compiled"`` are the fit's own
   implementations, not the master's backends;
 * no module imports another project module's private name (``from x import _y``) or uses one
   through a module alias (``x._y``): what one module offers another is public, documented API.
   A dependency's private names (fmpy's raw functions, libcosimpy's last error) stay behind one
-  module each (``cosim/master/units.py``, ``cosim/ssp.py``).
+  module each (``cosim/master/units.py``, ``cosim/builds/ssp.py``).
 """
 
 from __future__ import annotations
@@ -150,7 +150,7 @@ def test_name_branch_pattern():
 def test_no_branch_on_a_backend_name_outside_the_backends():
     bad = []
     for name, path in MODULES.items():
-        if name.startswith(("cosim.master.backends", "cosim.identify")):
+        if name.startswith(("cosim.master.backends", "cosim.identification")):
             continue
         for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
             if _NAME_BRANCH.search(line.split("#", 1)[0]):

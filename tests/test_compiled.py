@@ -21,10 +21,11 @@ import warnings
 import numpy as np
 import pytest
 
-from cosim import experiments, metrics, native
+from cosim.studies import experiments
+from cosim import metrics, native
 from cosim.master.backends import compiled
-from cosim import scenario as sc
-from cosim.fmi_host import FmuCallError
+from cosim.scenarios import scenario as sc
+from cosim.builds.fmi_host import FmuCallError
 from cosim.master import CoSimulation
 
 pytestmark = pytest.mark.skipif(native.c_compiler() is None and not compiled.available(),
@@ -245,7 +246,7 @@ def test_drift_velocity_recorded_alone_equals_the_direct_backends():
     """The C loop has no drift-velocity channels: ``structure.drift_velocity[i]`` is derived from
     recorded velocity channels it does not return (velocity[i] - velocity[i-1], the output map's
     one rounding). Recorded without the velocities: the direct backend's values, bit for bit."""
-    from cosim import ground_motions as gm
+    from cosim.scenarios import ground_motions as gm
 
     quake = gm.elcentro("chopra").scaled(time_scale=0.2)
     models = {"structure": "ShearFrame", "damper": "MRDamper", "controller": "MRController"}

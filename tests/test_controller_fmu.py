@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from cosim import build
-from cosim.fmi_host import FmuCallError, FmuInstance
+from cosim.builds import build
+from cosim.builds.fmi_host import FmuCallError, FmuInstance
 from fmus.controller import mr_controller_fmu as wiring
 from fmus.controller import mr_controller_laws as law
 

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from cosim.fmi_host import FmuCallError, FmuInstance
+from cosim.builds.fmi_host import FmuCallError, FmuInstance
 from fmus.damper import mr_damper_fmu as wiring
 from fmus.damper import mr_damper_models as dm
 

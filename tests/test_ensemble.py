@@ -1,4 +1,4 @@
-"""Monte Carlo ensembles on Dask (cosim/ensemble/).
+"""Monte Carlo ensembles on Dask (cosim/studies/ensemble/).
 
 The reference for every Dask run is the plain serial loop (``ensemble.run_serial``) on the same
 samples: the results must be equal bit for bit (``==`` on every float), whatever worker ran a
@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim import cli, ensemble, experiments
+from cosim import cli
+from cosim.studies import ensemble, experiments
 
 SMALL_SPEC = """
     samples = 8
@@ -65,7 +66,7 @@ def small(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def fmu_dir(tmp_path_factory):
-    from cosim import build
+    from cosim.builds import build
 
     folder = tmp_path_factory.mktemp("ensemble_fmus")
     build.build_all(folder, n_stories=3)
@@ -173,7 +174,7 @@ def test_only_the_plant_changes(small):
     """The ShearFrame and the MRDamper get the sampled values; the controller keeps its nominal
     model: its nominal.* matrices are the base scenario's building, not the sample's (and no
     structure_initial / damper_initial override)."""
-    from cosim import scenario as sc
+    from cosim.scenarios import scenario as sc
     from fmus.structure import shear_frame_fmu
 
     drawn = ensemble.sample_parameters(small, 3)["parameters"]

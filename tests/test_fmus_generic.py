@@ -11,7 +11,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from cosim.fmi_host import FmuCallError, FmuInstance
+from cosim.builds.fmi_host import FmuCallError, FmuInstance
 
 MODELS = ["MRDamper", "ShearFrame", "MRController", "GroundTable", "MRControllerNative"]
 #: FMUs written in C (issue 7): the FMI 2.0 state machine holds in full there; pythonfmu cannot

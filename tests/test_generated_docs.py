@@ -15,9 +15,10 @@ import re
 
 import pytest
 
-from cosim import docs, native
+from cosim.builds import docs
+from cosim import native
 from cosim.master.backends import compiled
-from cosim import scenario as sc
+from cosim.scenarios import scenario as sc
 
 
 def test_every_generated_section_is_current():
@@ -53,7 +54,7 @@ def _cells(path):
 @pytest.mark.skipif(native.c_compiler() is None and not compiled.available(),
                     reason="no C compiler (CC, cc or gcc on PATH): the comparison is rerun on the compiled backend")
 def test_fresh_compare_writes_the_committed_summary(tmp_path):
-    from cosim import experiments
+    from cosim.studies import experiments
 
     base = sc.Scenario().replace(simulation={"backend": "compiled"})
     experiments.compare(base, tmp_path, {})

@@ -1,4 +1,4 @@
-"""Tests of cosim.ground_motions: readers, the shipped El Centro records, sampling, generators.
+"""Tests of cosim.scenarios.ground_motions: readers, the shipped El Centro records, sampling, generators.
 
 Independent references used here: the published record properties of DESIGN.md section 6
 (NPTS, DT and PGA of each digitisation), numpy's ``np.interp`` for the linear interpolation,
@@ -17,7 +17,7 @@ import scipy.integrate
 import scipy.linalg
 import scipy.signal
 
-from cosim.ground_motions import (
+from cosim.scenarios.ground_motions import (
     STANDARD_GRAVITY_M_PER_S2,
     GroundMotion,
     GroundMotionError,
@@ -663,7 +663,7 @@ def test_kanai_tajimi_deterministic_and_bad_arguments():
 def test_shipped_peer_records_match_their_provenance_table(name, npts, dt, pga_g):
     """NPTS, DT and PGA as listed in cosim/data/ground_motions/README.md (from the records'
     source table); the PGA is published to 4 digits: half a unit of the last digit."""
-    from cosim import ground_motions as gmod
+    from cosim.scenarios import ground_motions as gmod
 
     rec = gmod.record(name)
     assert rec.n_samples == npts
@@ -673,8 +673,8 @@ def test_shipped_peer_records_match_their_provenance_table(name, npts, dt, pga_g
 
 
 def test_a_scenario_scales_a_record_to_a_peak_and_compresses_it():
-    from cosim import ground_motions as gmod
-    from cosim import scenario as scn
+    from cosim.scenarios import ground_motions as gmod
+    from cosim.scenarios import scenario as scn
 
     s = scn.validate(scn.Scenario().replace(ground_motion={"source": "northridge1994", "pga_g": 0.3188,
                                                            "amplitude_scale": 0.5}))
@@ -723,7 +723,7 @@ def _at2_header(path):
 
 def test_the_station_table_lists_at_least_14_records_five_of_them_pulse_like():
     """What the motion sets need from this table (issue: independent held-out motions)."""
-    from cosim import ground_motions as gmod
+    from cosim.scenarios import ground_motions as gmod
 
     assert len(STATION_TABLE) >= 14
     assert sum(row["pulse"].startswith("yes") for row in STATION_TABLE) >= 5
@@ -735,7 +735,7 @@ def test_the_station_table_lists_at_least_14_records_five_of_them_pulse_like():
 def test_each_station_record_matches_its_header_and_the_provenance_table(row):
     import hashlib
 
-    from cosim import ground_motions as gmod
+    from cosim.scenarios import ground_motions as gmod
 
     path = _shipped(row["file"])
     assert hashlib.sha256(path.read_bytes()).hexdigest() == row["sha256"]  # the file as imported

@@ -1,5 +1,5 @@
 """Regression test for the pythonfmu 0.7.0 use-after-free at process exit in a Python host (see
-``cosim.fmi_host.release_pythonfmu_state`` and, inside the FMUs,
+``cosim.builds.fmi_host.release_pythonfmu_state`` and, inside the FMUs,
 ``fmus.fmu_support.hook_interpreter_shutdown``): valgrind sees it deterministically. The C-host
 side is tests/test_c_host.py."""
 
@@ -13,7 +13,7 @@ import pytest
 
 SCRIPT = textwrap.dedent("""
     import sys
-    from cosim import fmi_host
+    from cosim.builds import fmi_host
     if sys.argv[2] == "without":
         fmi_host.release_pythonfmu_state = lambda dll: None   # the negative control
     with fmi_host.FmuInstance(sys.argv[1], "damper") as fmu:
@@ -52,7 +52,7 @@ def test_no_use_after_free_at_exit(fmu_paths, tmp_path):
 
 MAPPED = textwrap.dedent("""
     import sys
-    from cosim import fmi_host
+    from cosim.builds import fmi_host
     for k in range(3):  # three instances, each from its own extracted copy of the FMU
         with fmi_host.FmuInstance(sys.argv[1], "damper") as fmu:
             fmu.setup()

@@ -18,8 +18,8 @@ Run with the direct backend (bit-identical to the FMUs, tests/test_master.py).
 import numpy as np
 import pytest
 
-from cosim import design, experiments
-from cosim import scenario as sc
+from cosim.studies import design, experiments
+from cosim.scenarios import scenario as sc
 from fmus.controller import mr_controller_fmu, mr_controller_laws
 
 

@@ -1,4 +1,4 @@
-"""mr-cosim identify (cosim/identify.py): reading a measured record, the fit, the outputs and their use.
+"""mr-cosim identify (cosim/identification.py): reading a measured record, the fit, the outputs and their use.
 
 References, each independent of what it checks:
 
@@ -24,7 +24,7 @@ import pytest
 from cosim import cli, native
 from cosim.master.backends import compiled
 from cosim import identify as ident
-from cosim import scenario as sc
+from cosim.scenarios import scenario as sc
 from fmus.damper import mr_damper_fmu
 from fmus.damper import mr_damper_models as dm
 
@@ -377,7 +377,7 @@ def test_identified_damper_and_controller_estimates_round_trip_through_a_scenari
         assert ctl[f"damper_lower.{n}"] < ctl[f"damper_initial.{n}"] < ctl[f"damper_upper.{n}"]
     assert ctl["reference.zeta"] == 0.3
     # and it runs: the controller accepts the estimates (its parameter checks), the damper steps
-    from cosim import experiments
+    from cosim.studies import experiments
 
     result, resp = experiments.run_scenario(s, {})
     assert np.all(np.isfinite(result["damper.force"]))

@@ -19,7 +19,9 @@ from pathlib import Path
 
 import pytest
 
-from cosim import cli, ensemble, ground_motions, tune
+from cosim import cli
+from cosim.studies import ensemble, tune
+from cosim.scenarios import ground_motions
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = Path(sys.executable).with_name("mr-cosim")

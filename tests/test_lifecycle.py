@@ -22,9 +22,9 @@ import numpy as np
 import pytest
 from fmpy import extract
 
-from cosim import experiments
-from cosim import scenario as sc
-from cosim.ground_motions import band_limited_white_noise, elcentro
+from cosim.studies import experiments
+from cosim.scenarios import scenario as sc
+from cosim.scenarios.ground_motions import band_limited_white_noise, elcentro
 from cosim.master import CoSimulation, FmuUnit
 from fmus.structure import shear_frame_models as sfm
 

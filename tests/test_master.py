@@ -15,8 +15,8 @@ import math
 import numpy as np
 import pytest
 
-from cosim.fmi_host import FmuCallError
-from cosim.ground_motions import elcentro
+from cosim.builds.fmi_host import FmuCallError
+from cosim.scenarios.ground_motions import elcentro
 from cosim.master import (GROUND_ACCELERATION, AlgebraicLoopError, Connection, CoSimulation, FmuUnit,
                           default_connections, propagation_levels, select_connections)
 from cosim.master.backends.direct import make_direct_unit

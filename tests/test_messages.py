@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from cosim.fmi_host import FmuCallError, FmuInstance
+from cosim.builds.fmi_host import FmuCallError, FmuInstance
 from cosim.master.backends.direct import make_direct_unit
 
 CASES = [

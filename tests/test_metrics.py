@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim.ground_motions import STANDARD_GRAVITY_M_PER_S2 as G
+from cosim.scenarios.ground_motions import STANDARD_GRAVITY_M_PER_S2 as G
 from cosim.metrics import (
     CRITERIA,
     Response,

@@ -16,11 +16,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from cosim import experiments as ex
+from cosim.studies import experiments as ex
 from cosim import figures
 from cosim import metrics
-from cosim import scenario as sc
-from cosim.ground_motions import STANDARD_GRAVITY_M_PER_S2 as G
+from cosim.scenarios import scenario as sc
+from cosim.scenarios.ground_motions import STANDARD_GRAVITY_M_PER_S2 as G
 from cosim.master import CoSimResult
 
 # One period of 1 s with 800 steps, 3 periods: the grid hits the peaks of sin(w t) and

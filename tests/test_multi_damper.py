@@ -15,8 +15,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim import experiments, native
-from cosim import scenario as sc
+from cosim.studies import experiments
+from cosim import native
+from cosim.scenarios import scenario as sc
 from cosim.master import damper_instances, default_connections
 from cosim.master.backends import compiled
 
@@ -95,7 +96,7 @@ def assert_bit_identical(a, b):
 
 @pytest.fixture(scope="module")
 def fmus_5(tmp_path_factory):
-    from cosim import build
+    from cosim.builds import build
 
     out = tmp_path_factory.mktemp("fmus5")
     return {p.stem: p for p in build.build_all(out, n_stories=N)}

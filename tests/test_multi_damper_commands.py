@@ -20,8 +20,9 @@ import textwrap
 import numpy as np
 import pytest
 
-from cosim import ensemble, experiments, native
-from cosim import scenario as sc
+from cosim.studies import ensemble, experiments
+from cosim import native
+from cosim.scenarios import scenario as sc
 from cosim.master.backends import compiled
 from cosim.master.results import read_time_histories
 
@@ -143,7 +144,7 @@ def test_ssp_of_two_dampers_runs_in_libcosim_as_in_our_jacobi_master(tmp_path):
     FMUs: the same scheme, differing only in the clock's last bits (libcosim counts integer
     nanoseconds), as for one damper (tests/test_ssp.py: measured <= 4e-14 of the peak there;
     required 1e-9 here as there)."""
-    from cosim import build, ssp
+    from cosim.builds import build, ssp
     from cosim.master import CoSimulation
 
     s = sc.validate(sc.load("six_story").replace(controller={"strategy": "clipped-optimal"}))
@@ -247,7 +248,7 @@ def test_tune_on_a_building_with_two_dampers(tmp_path):
     import json
     import math
 
-    from cosim import tune
+    from cosim.studies import tune
 
     path = tmp_path / "tiny6.toml"
     path.write_text(textwrap.dedent(TUNE), encoding="utf-8")

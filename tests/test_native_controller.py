@@ -33,10 +33,11 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 
-from cosim import master, native, ssp
-from cosim import scenario as sc
-from cosim.fmi_host import FmuCallError, FmuInstance
-from cosim.ground_motions import elcentro
+from cosim import master, native
+from cosim.builds import ssp
+from cosim.scenarios import scenario as sc
+from cosim.builds.fmi_host import FmuCallError, FmuInstance
+from cosim.scenarios.ground_motions import elcentro
 from fmus.controller import mr_controller_fmu as ctl_fmu
 from fmus.controller import mr_controller_laws as ctl_law
 
@@ -259,7 +260,7 @@ def test_robust_modifications_in_the_compiled_closed_loop():
     """The compiled closed loop (cosim/csrc/mrc_loop.c with the C law, its configuration filled
     from the FMU parameters through cosim/native.py's _C_SCALARS) against the direct backend
     (the Python law), El Centro with all three terms on: bit-identical on every signal."""
-    from cosim import experiments
+    from cosim.studies import experiments
     from cosim.master.backends import compiled
 
     if not compiled.available():
@@ -766,7 +767,7 @@ def _braced_five_story():
 
 @pytest.fixture(scope="module")
 def five_story_fmus(tmp_path_factory):
-    from cosim import build
+    from cosim.builds import build
 
     out = tmp_path_factory.mktemp("five")
     return build.build_fmu("MRController", out, n_stories=5), native.build_native_fmu(out, n_stories=5)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from cosim import cli
-from cosim.fmi_host import FmuCallError, FmuInstance
+from cosim.builds.fmi_host import FmuCallError, FmuInstance
 from cosim.master import CoSimulation
 from cosim.master.failure import RunError, prefix_variables
 from fmus.structure import shear_frame_models as sfm

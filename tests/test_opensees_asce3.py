@@ -13,7 +13,7 @@ import pytest
 pytest.importorskip("openseespy.opensees")
 
 import cosim  # noqa: E402
-from cosim.ground_motions import elcentro  # noqa: E402
+from cosim.scenarios.ground_motions import elcentro  # noqa: E402
 from fmus.structure import opensees_frame as osf  # noqa: E402
 
 SCRIPT = Path(cosim.__file__).parent / "data" / "opensees" / "asce3_sac_la.py"

@@ -12,8 +12,8 @@ import pytest
 pytest.importorskip("openseespy.opensees")
 
 import cosim  # noqa: E402
-from cosim import build  # noqa: E402
-from cosim.ground_motions import elcentro  # noqa: E402
+from cosim.builds import build  # noqa: E402
+from cosim.scenarios.ground_motions import elcentro  # noqa: E402
 from cosim.master import CoSimulation, Connection  # noqa: E402
 from cosim.master.failure import RunError  # noqa: E402
 from fmus.structure import shear_frame_models as sfm  # noqa: E402

@@ -16,7 +16,7 @@ from scipy.linalg import expm
 pytest.importorskip("openseespy.opensees")
 
 import cosim  # noqa: E402
-from cosim.ground_motions import elcentro  # noqa: E402
+from cosim.scenarios.ground_motions import elcentro  # noqa: E402
 from fmus.structure import opensees_frame as osf  # noqa: E402
 
 DYKE = Path(cosim.__file__).parent / "data" / "opensees" / "dyke1996_elastic.py"

@@ -13,7 +13,7 @@ pytest.importorskip("openseespy.opensees")
 
 import cosim  # noqa: E402
 from cosim import nonlinear_criteria as nc  # noqa: E402
-from cosim.ground_motions import elcentro  # noqa: E402
+from cosim.scenarios.ground_motions import elcentro  # noqa: E402
 from cosim.master import CoSimulation  # noqa: E402
 from fmus.controller import mr_controller_laws as law  # noqa: E402
 from fmus.structure.opensees_frame import OpenSeesFrame  # noqa: E402

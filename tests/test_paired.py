@@ -1,4 +1,4 @@
-"""Paired statistics (cosim/paired.py) against values worked out by hand.
+"""Paired statistics (cosim/studies/paired.py) against values worked out by hand.
 
 References: the exact Wilcoxon signed-rank distribution counted by hand (2^n equally likely sign
 patterns), the exact bootstrap distribution of a two-point sample, and the normal approximation
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim import paired
+from cosim.studies import paired
 
 
 def test_differences_mean_and_wins_are_those_of_the_cases():

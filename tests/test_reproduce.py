@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from cosim import ground_motions as gm
-from cosim import reproduce
+from cosim.scenarios import ground_motions as gm
+from cosim.studies import reproduce
 from fmus.controller import mr_controller_fmu as ctl
 from fmus.controller import mr_controller_laws as law
 
@@ -75,7 +75,7 @@ def test_the_design_is_the_one_named(table):
 
 def test_the_shipped_scenario_is_the_reproduction():
     # cosim/data/scenarios/dyke1996.toml repeats the design's numbers for `mr-cosim run/compare dyke1996`
-    from cosim import scenario as sc
+    from cosim.scenarios import scenario as sc
 
     shipped, built = sc.load("dyke1996"), reproduce.dyke1996_scenario("fmu")
     assert shipped.controller == built.controller and shipped.ground_motion == built.ground_motion
@@ -122,7 +122,7 @@ def test_unknown_reproduction_is_one_line():
 @pytest.mark.parametrize("value", [-1, 4])
 def test_regulated_floor_out_of_range_names_the_fmu_variable(backend, value):
     # the fmu and native builds: tests/test_bad_input.py (every declared bound, from the model description)
-    from cosim import experiments as ex
+    from cosim.studies import experiments as ex
 
     s = reproduce.dyke1996_scenario(backend).replace(simulation={"duration_s": 0.01, "backend": backend})
     s = s.replace(controller={"strategy": "clipped-optimal",
@@ -140,7 +140,7 @@ def test_fmu_and_native_controller_give_the_compiled_row(table, fmu_paths, nativ
     # as the compiled backend, bit for bit (measured; the compiled loop takes the Python design's
     # gain, and the C design's is within 5e-9 of it, tests/test_native_lqg.py, too little to move
     # a switch of the clipped law on this record)
-    from cosim import experiments as ex
+    from cosim.studies import experiments as ex
 
     s = ex.case_scenario(reproduce.dyke1996_scenario("fmu"), reproduce.ROWS["clipped-optimal"])
     for ctl_path in (fmu_paths["MRController"], native_fmu):

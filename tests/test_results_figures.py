@@ -17,9 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim import experiments, metrics, native
+from cosim.studies import experiments
+from cosim import metrics, native
 from cosim.master.backends import compiled
-from cosim import scenario as sc
+from cosim.scenarios import scenario as sc
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.skipif(native.c_compiler() is None and not compiled.available(),

@@ -11,9 +11,10 @@ import math
 import numpy as np
 import pytest
 
-from cosim import experiments, metrics, native
+from cosim.studies import experiments
+from cosim import metrics, native
 from cosim.master.backends import compiled
-from cosim import scenario as sc
+from cosim.scenarios import scenario as sc
 from cosim.master import CoSimResult
 from cosim.master.results import (CHUNK_ROWS, CutShortError, ResultsFileError, TimeHistoryWriter,
                                   read_time_histories)

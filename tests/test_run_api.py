@@ -9,7 +9,7 @@ import pytest
 
 import cosim
 from cosim import metrics, runs
-from cosim import scenario as sc
+from cosim.scenarios import scenario as sc
 
 SHORT = {"simulation": {"duration_s": 0.3, "backend": "direct"}}
 

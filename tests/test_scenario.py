@@ -6,8 +6,8 @@ import numpy as np
 
 import pytest
 
-from cosim import ground_motions as gm
-from cosim import scenario as sc
+from cosim.scenarios import ground_motions as gm
+from cosim.scenarios import scenario as sc
 
 
 def write(tmp_path, text, name="s.toml"):
@@ -116,7 +116,7 @@ def test_at2_path_relative_to_the_scenario(tmp_path):
 @pytest.mark.parametrize("name", sorted(sc.shipped_scenarios()))
 def test_shipped_scenarios_load_and_run(name, fmu_paths):
     """Every shipped scenario is valid and runs (0.3 s of it, through the FMUs)."""
-    from cosim import experiments
+    from cosim.studies import experiments
 
     s = sc.load(name)
     assert s.name == name
@@ -161,7 +161,7 @@ SELECTS = {"jacobi": _selects_jacobi, "lugre_plant": _selects_lugre, "peer_recor
 def test_shipped_scenario_runs_what_it_names(name, fmu_paths):
     """``jacobi`` runs the Jacobi order, ``lugre_plant`` the LuGre plant (the fitted preset),
     ``peer_record`` the PEER El Centro record under clipped-optimal control (0.3 s, FMUs)."""
-    from cosim import experiments
+    from cosim.studies import experiments
 
     assert set(SELECTS) <= set(sc.shipped_scenarios())
     short = sc.load(name).replace(simulation={"duration_s": 0.3})
@@ -245,7 +245,7 @@ def test_damper_stories_and_story_parameters_parse(tmp_path):
     assert s.controller.story_parameters == {"1": {"reference.zeta": 0.5}}
     # each story's instances get the common parameters with the story's own on top, and each
     # controller its story, the system's damper stories and the building as its nominal model
-    from cosim import experiments
+    from cosim.studies import experiments
 
     p = experiments.instance_parameters(s)
     assert p["damper_3"]["boucwen.c0a"] == 2000.0 and sc.fmu_parameters(s)["damper"]["boucwen.c0a"] == 2100.0
@@ -266,7 +266,7 @@ def test_damper_stories_and_story_parameters_parse(tmp_path):
 def test_story_parameters_of_the_one_damper_override_the_common_ones(tmp_path):
     s = sc.load(write(tmp_path, "[damper.parameters]\n\"boucwen.c0a\" = 2100.0\n\"boucwen.c0b\" = 300.0\n"
                                 "[damper.story_parameters.\"1\"]\n\"boucwen.c0a\" = 2000.0\n"))
-    from cosim import experiments
+    from cosim.studies import experiments
 
     p = experiments.instance_parameters(s)["damper"]
     assert p["boucwen.c0a"] == 2000.0 and p["boucwen.c0b"] == 300.0

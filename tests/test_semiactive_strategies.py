@@ -17,10 +17,11 @@ import math
 import numpy as np
 import pytest
 
-from cosim import experiments, native
+from cosim.studies import experiments
+from cosim import native
 from cosim.master.backends import compiled
-from cosim import scenario as sc
-from cosim.fmi_host import FmuCallError
+from cosim.scenarios import scenario as sc
+from cosim.builds.fmi_host import FmuCallError
 from fmus.controller import mr_controller_fmu as ctl_fmu
 from fmus.controller import mr_controller_laws as cl
 from fmus.structure import shear_frame_models as sfm

@@ -26,7 +26,7 @@ except ModuleNotFoundError:  # Python < 3.11
 import pytest
 
 from cosim import master, native
-from cosim import scenario as sc
+from cosim.scenarios import scenario as sc
 from fmus import constants
 from fmus.controller import mr_controller_laws as law
 from fmus.damper import mr_damper_models as dm

@@ -1,9 +1,9 @@
-"""SSP 1.0 export (``cosim.ssp``) and the GroundTable FMU (``fmus/ground``).
+"""SSP 1.0 export (``cosim.builds.ssp``) and the GroundTable FMU (``fmus/ground``).
 
 References, each independent of the code under test:
 
 * the ground table against ``numpy.interp`` and closed forms (binary-exact sample times), and
-  against ``cosim.ground_motions`` (the master's own sampling, written separately);
+  against ``cosim.scenarios.ground_motions`` (the master's own sampling, written separately);
 * the SSP's files against the SSP 1.0 XML schemas (shipped by the ``pyssp-standard`` package;
   skipped without it), the FMUs' model descriptions read by fmpy, SI exponents derived here from
   the unit strings, and the master's connection table;
@@ -23,8 +23,11 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
-from cosim import build, experiments, ground_motions as gm, master, scenario as sc, ssp
-from cosim.fmi_host import FmuCallError, FmuInstance
+from cosim.builds import build, ssp
+from cosim.studies import experiments
+from cosim.scenarios import ground_motions as gm, scenario as sc
+from cosim import master
+from cosim.builds.fmi_host import FmuCallError, FmuInstance
 from fmus.ground import ground_table as gt
 
 NS = ssp.NAMESPACES

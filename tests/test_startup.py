@@ -10,7 +10,9 @@ import sys
 
 import pytest
 
-from cosim import build, cli, reproduce
+from cosim.builds import build
+from cosim import cli
+from cosim.studies import reproduce
 from cosim.master import BACKENDS
 from cosim.master.results import FORMATS, SUFFIXES
 
@@ -35,9 +37,9 @@ def _loaded(code: str) -> set:
     ("import cosim.cli", HEAVY_FOR_THE_COMMAND_LINE),
     (RUN_HELP, HEAVY_FOR_THE_COMMAND_LINE),
     ("import cosim.master", HEAVY + ("fmpy",)),  # the FMU host imports fmpy when it loads an FMU
-    ("import cosim.experiments", HEAVY + ("fmpy",)),
-    ("import cosim.master.backends.compiled, cosim.metrics, cosim.scenario, cosim.ground_motions", HEAVY),
-    ("import cosim.ensemble, cosim.tune, cosim.design", HEAVY),  # what every ensemble or study worker imports
+    ("import cosim.studies.experiments", HEAVY + ("fmpy",)),
+    ("import cosim.master.backends.compiled, cosim.metrics, cosim.scenarios.scenario, cosim.scenarios.ground_motions", HEAVY),
+    ("import cosim.studies.ensemble, cosim.studies.tune, cosim.studies.design", HEAVY),  # what every ensemble or study worker imports
 ])
 def test_imports_load_no_heavy_library(code, heavy):
     loaded = _loaded(code)

@@ -1,4 +1,4 @@
-"""The Rezaeian & Der Kiureghian stochastic ground motions (cosim/stochastic_motions.py), each
+"""The Rezaeian & Der Kiureghian stochastic ground motions (cosim/scenarios/stochastic_motions.py), each
 property against something computed another way: quadrature of the envelope, the spectral theory
 of the filter, closed-form responses, the scenario and ensemble checks."""
 
@@ -11,10 +11,10 @@ import pytest
 from scipy.integrate import cumulative_trapezoid, quad
 from scipy.optimize import brentq
 
-from cosim import ensemble as ens
-from cosim import ground_motions as gm
-from cosim import scenario as sc
-from cosim import stochastic_motions as sm
+from cosim.studies import ensemble as ens
+from cosim.scenarios import ground_motions as gm
+from cosim.scenarios import scenario as sc
+from cosim.scenarios import stochastic_motions as sm
 
 G = gm.STANDARD_GRAVITY_M_PER_S2
 # a prototype-scale motion: Ia, D5-95, t_mid, f_mid, f', zeta_f (short, so that many seeds are quick)
@@ -281,7 +281,7 @@ def test_noise_family_refuses_the_model_keys():
 
 
 def test_study_spec_takes_the_model_as_a_motion():
-    from cosim import tune
+    from cosim.studies import tune
 
     def spec(test_motion):
         return tune.study_from_dict({

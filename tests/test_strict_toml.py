@@ -1,4 +1,4 @@
-"""One strict-TOML checker (cosim/strict_toml.py) behind the scenario, ensemble and study files:
+"""One strict-TOML checker (cosim/scenarios/strict_toml.py) behind the scenario, ensemble and study files:
 the same fault gives the same one-line message in each, naming the file, the key, the value and
 the rule."""
 
@@ -8,7 +8,8 @@ import re
 
 import pytest
 
-from cosim import ensemble, scenario, strict_toml, tune
+from cosim.studies import ensemble, tune
+from cosim.scenarios import scenario, strict_toml
 
 LOADERS = {
     "scenario": (lambda d: scenario.from_dict({"simulation": d}, origin="s.toml"), scenario.ScenarioError,

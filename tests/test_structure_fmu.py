@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from cosim import build
-from cosim.fmi_host import FmuCallError, FmuInstance
+from cosim.builds import build
+from cosim.builds.fmi_host import FmuCallError, FmuInstance
 from fmus.structure import shear_frame_fmu as wiring
 from fmus.structure import shear_frame_models as sfm
 

@@ -1,4 +1,4 @@
-"""Design studies (cosim/tune.py, mr-cosim tune) on tiny budgets: seconds, not minutes.
+"""Design studies (cosim/studies/tune.py, mr-cosim tune) on tiny budgets: seconds, not minutes.
 
 References: a toy objective with a planted optimum (the optimizer must find it), an
 uninterrupted run (a resumed one must equal it bit for bit), the exact evaluation count of the
@@ -20,10 +20,11 @@ try:
 except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib
 
-from cosim import cli, native, tune
+from cosim import cli, native
+from cosim.studies import tune
 from cosim.master.backends import compiled
-from cosim import experiments as ex
-from cosim import scenario as sc
+from cosim.studies import experiments as ex
+from cosim.scenarios import scenario as sc
 
 needs_compiler = pytest.mark.skipif(native.c_compiler() is None and not compiled.available(),
                                     reason="no C compiler (CC, cc or gcc on PATH): the study runs on the compiled backend")
@@ -137,7 +138,7 @@ def test_shipped_study_loads_and_searches_wide_spaces():
             assert d.log and d.high / d.low >= 1e4, d  # four decades at least for every gain scale
     labels = {p: [m[0] for m in spec.motions(p)] for p in ("train", "validation", "test")}
     assert not set(labels["train"]) & (set(labels["validation"]) | set(labels["test"]))
-    from cosim import ground_motions as gm
+    from cosim.scenarios import ground_motions as gm
 
     held_out = [m.get("ground_motion", m)["source"] for p in ("validation", "test") for _, m in spec.motions(p)]
     assert set(gm.RECORDS) <= set(held_out)  # every shipped record but El Centro's is held out
@@ -148,7 +149,8 @@ def test_targets_on_a_windowed_training_motion_penalise_only_adaptive_designs(tm
     """J2 as the evaluation records it equals the benchmark criterion of cosim.metrics (a second
     implementation) on the same run; a design above max_J2 scores PENALTY plus its relative
     excess (the closed form of the penalty), and only when it is an adaptive design."""
-    from cosim import design, metrics
+    from cosim.studies import design
+    from cosim import metrics
 
     text = textwrap.dedent(TINY).replace('label = "noise 1"', 'label = "noise 1"\nwindow_s = 2.0')
     text = text.replace("candidates = 2", 'candidates = 2\ntarget_motion = "noise 1"\nmax_J2 = 0.05')
@@ -226,7 +228,7 @@ def test_cli_tune_writes_parameters_a_scenario_can_load(tmp_path, capsys):
     s = sc.from_dict({"simulation": {"backend": "compiled"}, "controller": {"strategy": "adaptive",
                       "parameters": best["adaptive"]}, "ground_motion": motion})
     result, resp = ex.run_scenario(s, {})
-    from cosim import design
+    from cosim.studies import design
 
     ev = design.evaluate(spec.base, "adaptive", best["adaptive"], spec.train)
     tuned = summary["strategies"]["adaptive"]["tuned"]["train"]
@@ -236,7 +238,7 @@ def test_cli_tune_writes_parameters_a_scenario_can_load(tmp_path, capsys):
     assert [p / q for p, q in zip(peaks, ref)] == tuned["motions"][label]["peak"]
     assert (out / "convergence.png").stat().st_size > 10_000
     # the ensemble phase: the sampled plants of the shipped ensemble spec, the same for every design
-    from cosim import ensemble
+    from cosim.studies import ensemble
 
     espec = ensemble.load_spec("default")
     ens = summary["strategies"]["adaptive"]["tuned"]["ensemble"]
@@ -302,8 +304,8 @@ def test_shipped_study_motion_sets_are_independent_and_the_test_set_is_large():
     them; five optimizer seeds; an ensemble that draws no training or validation motion."""
     import importlib.resources
 
-    from cosim import ground_motions as gm
-    from cosim import motion_sets
+    from cosim.scenarios import ground_motions as gm
+    from cosim.scenarios import motion_sets
 
     spec = tune.load_study("default")
     assert len(spec.seeds) >= 5 and len(spec.test) >= 20
@@ -399,7 +401,7 @@ def test_the_optimizer_makes_every_evaluation_on_a_flat_objective():
 
 def check_summary_schema(summary: dict, spec) -> None:
     """The keys of summary.json that issue readers rely on, recomputed where they can be."""
-    from cosim import paired
+    from cosim.studies import paired
 
     per = spec.population * (spec.budget // spec.population)
     assert set(summary["designs"]) == set(spec.strategies)
@@ -469,7 +471,7 @@ def test_a_perturbed_study_summary_cell_makes_docs_check_fail(quick_runs, tmp_pa
     and one changed digit in the summary makes it fail, naming docs/study.md."""
     import shutil
 
-    from cosim import docs
+    from cosim.builds import docs
 
     _, root, _, _ = quick_runs
     repo = Path(__file__).resolve().parents[1]
@@ -495,7 +497,7 @@ def test_the_chosen_parameters_reproduce_the_test_scores(quick_runs):
     """best_parameters.toml evaluated afresh on the spec's test motions gives the summary's test
     scores to 1e-12 (the same runs: only the summing order could differ). At the final study the
     same check runs on docs/study/."""
-    from cosim import design
+    from cosim.studies import design
 
     spec, root, one, _ = quick_runs
     best = tomllib.loads((root / "one" / "best_parameters.toml").read_text(encoding="utf-8"))

@@ -27,7 +27,7 @@ of a constant-voltage run: ``fixed_inputs={"damper.voltage": 1.0}``).
 :class:`CoSimulation` runs such a system at a fixed communication step ``h`` (default 1 ms) on an
 integer step counter, ``t_k = k h`` (never an accumulated sum), with
 
-* backend ``"fmu"``: one :class:`~cosim.fmi_host.FmuInstance` (fmpy) per instance, parameters set
+* backend ``"fmu"``: one :class:`~cosim.builds.fmi_host.FmuInstance` (fmpy) per instance, parameters set
   in initialisation mode; or backend ``"direct"``: the same physics in-process, without FMI
   (:mod:`cosim.master.backends.direct`), the baseline of the speed benchmark; or backend
   ``"compiled"``: the benchmark system's whole loop in C (:mod:`cosim.master.backends.compiled`),
@@ -41,7 +41,7 @@ the FMU backend) and the connections define a graph on the outputs; a topologica
 gives the order in which outputs are read and inputs written within one communication point.
 A cycle is an algebraic loop and an error (:class:`AlgebraicLoopError`, naming the variables).
 
-Any failed FMI call stops the run with :class:`~cosim.fmi_host.FmuCallError` naming the instance,
+Any failed FMI call stops the run with :class:`~cosim.builds.fmi_host.FmuCallError` naming the instance,
 the FMI function and the simulated time; every instance is terminated and freed in all cases.
 """
 

@@ -1,6 +1,6 @@
 """What the master says when a run stops: the source of the failure, not its victim.
 
-A run stops on the first FMI call that fails (:class:`~cosim.fmi_host.FmuCallError`). The
+A run stops on the first FMI call that fails (:class:`~cosim.builds.fmi_host.FmuCallError`). The
 instance that refused is not always the cause: an instance whose step returned OK with a
 non-finite output hands it on, and the next instance refuses its input. :func:`run_error`
 names the first instance whose connected outputs are not finite when the run stopped (else the
@@ -17,14 +17,14 @@ import math
 import re
 from typing import Mapping, Optional, Sequence
 
-from ..fmi_host import STATUS_NAMES, FmuCallError
+from ..builds.fmi_host import STATUS_NAMES, FmuCallError
 
 __all__ = ["RunError", "prefix_variables", "run_error", "non_finite_error", "output_columns", "FiniteCheckedSink",
            "start_sink"]
 
 
 class RunError(FmuCallError):
-    """A run that stopped, as the master reports it (an :class:`~cosim.fmi_host.FmuCallError`).
+    """A run that stopped, as the master reports it (an :class:`~cosim.builds.fmi_host.FmuCallError`).
 
     Parameters
     ----------

@@ -80,7 +80,7 @@ def noise_samples(input_noise: Mapping[str, tuple], n_steps: int, h: float) -> d
     dict
         ``{port: list of n_steps + 1 samples}`` at ``t_k = k h``.
     """
-    from ..ground_motions import band_limited_white_noise
+    from ..scenarios.ground_motions import band_limited_white_noise
 
     out = {}
     times = np.arange(n_steps + 1, dtype=float) * h

@@ -25,7 +25,7 @@ import numpy as np
 
 from fmus.constants import DEFAULT_STEP_S
 
-from ..fmi_host import FmuCallError
+from ..builds.fmi_host import FmuCallError
 from .algorithms import ALGORITHMS
 from .backends import BACKEND_TYPES
 from .failure import FiniteCheckedSink, RunError, non_finite_error, output_columns, run_error, start_sink
@@ -56,7 +56,7 @@ class CoSimulation:
     connections : sequence of Connection, optional
         Default: :func:`default_connections` filtered to the instances present.
     ground : GroundMotion, callable, array or None
-        Ground acceleration [m/s^2]: a :class:`~cosim.ground_motions.GroundMotion` (sampled with
+        Ground acceleration [m/s^2]: a :class:`~cosim.scenarios.ground_motions.GroundMotion` (sampled with
         ``at(k h)``), a vectorised callable ``a(t_array)``, or the samples on the grid
         (``len >= n_steps + 1``); None: zero.
     parameters : mapping, optional
@@ -90,7 +90,7 @@ class CoSimulation:
         ``(rms, seed, f_low_hz, f_high_hz)``. At every transfer into that input at ``t_k`` the
         master writes ``value + n_k`` instead of the value, with ``n`` the samples on the
         communication grid ``t_k = k h, k = 0..n_steps`` of
-        :func:`~cosim.ground_motions.band_limited_white_noise` (Gaussian, ideal band-pass,
+        :func:`~cosim.scenarios.ground_motions.band_limited_white_noise` (Gaussian, ideal band-pass,
         sample RMS exactly ``rms``, in the input's unit; band default
         :data:`INPUT_NOISE_BAND_HZ`, the upper edge capped at ``1/(2h)``). Deterministic: the
         same spec, step and number of steps give the same bits; the sequence depends on the

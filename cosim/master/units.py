@@ -16,7 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable, Mapping, NamedTuple, Optional, Protocol, Sequence, runtime_checkable
 
-from ..fmi_host import FmuCallError, FmuInstance
+from ..builds.fmi_host import FmuCallError, FmuInstance
 
 __all__ = ["Var", "Unit", "FmuUnit", "raw_function"]
 

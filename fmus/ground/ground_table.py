@@ -2,7 +2,7 @@
 
 Plain Python (no numpy, no pythonfmu): the GroundTable FMU plays a recorded ground acceleration
 into a co-simulation that another master (e.g. libcosim, from an SSP file) runs, where our own
-master would sample a :class:`cosim.ground_motions.GroundMotion` itself. Both must give the same
+master would sample a :class:`cosim.scenarios.ground_motions.GroundMotion` itself. Both must give the same
 numbers, so :func:`interpolate` is the same formula, with the same snapping of times that lie on
 a sample, as ``GroundMotion.at`` (DESIGN.md section 4: the record linearly interpolated between
 its samples, zero before t = 0 and after the last sample).
@@ -39,7 +39,7 @@ HEADER = "time_s,acceleration_m_per_s2"
 SNAP_ABS_TOL = 1e-9
 """Sample-index distance [samples] below which a time counts as lying on a sample.
 
-The same value as ``cosim.ground_motions._SNAP_ABS_TOL``: ``t / dt`` is off an integer by a few
+The same value as ``cosim.scenarios.ground_motions._SNAP_ABS_TOL``: ``t / dt`` is off an integer by a few
 ulps when the communication grid and the record's grid are commensurate (1 ms on a record
 compressed to 4 ms); snapping returns the record's samples bit for bit there, as the master's
 own sampling does.
@@ -105,7 +105,7 @@ def interpolate(samples: Sequence[float], dt_s: float, t_s: float) -> float:
     ``a(t) = (1 - f) a_k + f a_(k+1)``, ``u = t / dt``, ``k = floor(u)``, ``f = u - k``; zero for
     ``t < 0`` and ``t > (n - 1) dt``; a ``u`` within ``SNAP_ABS_TOL + 8 eps |u|`` of an integer is
     taken as that integer (the sample itself is returned). This is, operation for operation, the
-    scalar path of ``cosim.ground_motions.GroundMotion.at``, so the FMU and the master agree bit
+    scalar path of ``cosim.scenarios.ground_motions.GroundMotion.at``, so the FMU and the master agree bit
     for bit at equal times.
 
     Parameters

@@ -3,7 +3,7 @@
 Plays a recorded ground acceleration, so that a co-simulation master that knows nothing of our
 ground motions (libcosim running the SSP export, DESIGN.md section 4) drives the structure with
 the same excitation as our own master. The record is the FMU's ``resources/ground_motion.csv``,
-written when the FMU is built (``cosim.ssp``); it is read once, in initialisation mode.
+written when the FMU is built (``cosim.builds.ssp``); it is read once, in initialisation mode.
 
 Timing: after ``fmi2DoStep(t0, h)`` the output is ``a(t0 + h)``; in initialisation mode it is
 ``a(start time)`` (``fmi2SetupExperiment``). Under a Jacobi master such as libcosim's, the value

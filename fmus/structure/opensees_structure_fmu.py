@@ -1,6 +1,6 @@
 """OpenSeesStructure FMU: wiring only; the physics is ``opensees_frame`` (an openseespy model script).
 
-The model script and N are fixed when the FMU is built (``cosim.build.build_opensees_fmu``): the
+The model script and N are fixed when the FMU is built (``cosim.builds.build.build_opensees_fmu``): the
 script is carried in the FMU's resources and named in ``resources/build_options.json``
 (``opensees_script``). Variables are those of the linear structure FMU (issue 23 names):
 inputs ``ground_acceleration``, ``damper_force[i]``; outputs ``displacement[i]``, ``velocity[i]``,

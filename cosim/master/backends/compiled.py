@@ -32,7 +32,7 @@ named by a hash of its sources: a change of the sources compiles anew. Without a
 
 Damper-only entry point: :func:`damper_series` simulates one MRDamper over a sampled record (at each
 sample's own step) in one C call, for the least-squares fits of ``mr-cosim identify``
-(:mod:`cosim.identify`).
+(:mod:`cosim.identification`).
 
 Batch entry point: :func:`run_batch` runs many prepared systems in one C call (one process, no
 Python per step or between runs); ctypes releases the GIL for it, so threads may run batches
@@ -58,7 +58,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from ...fmi_host import FmuCallError
+from ...builds.fmi_host import FmuCallError
 from ..failure import FiniteCheckedSink, RunError, run_error, start_sink
 from ..grid import count_steps
 from .direct import DirectBackend, make_direct_unit
@@ -226,7 +226,7 @@ def library(n_stories: int) -> ctypes.CDLL:
     -------
     ctypes.CDLL
     """
-    from ...build import check_stories
+    from ...builds.build import check_stories
 
     check_stories(n_stories)
     with _LOCK:
@@ -566,7 +566,7 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
     was found (what the loop does on a numpy without a usable CBLAS).
 
     Raises what the direct backend raises for the same system: ValueError for a bad record
-    list, :class:`~cosim.fmi_host.FmuCallError` (``fmi2ExitInitializationMode``) for invalid
+    list, :class:`~cosim.builds.fmi_host.FmuCallError` (``fmi2ExitInitializationMode``) for invalid
     parameters, and for a step size the controller rejects (``fmi2DoStep`` at t = 0).
 
     Parameters

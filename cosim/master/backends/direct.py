@@ -14,7 +14,7 @@ classes directly:
 * the controller's outputs are computed in its step from the inputs of ``t_k`` and held (a
   sampled controller, no feedthrough); before the first step they are the start values;
 * a rejected step (non-finite input, physics error, non-finite new state) raises
-  :class:`~cosim.fmi_host.FmuCallError` naming the instance, ``fmi2DoStep`` (the FMI call it
+  :class:`~cosim.builds.fmi_host.FmuCallError` naming the instance, ``fmi2DoStep`` (the FMI call it
   stands for), the time, status Discard and the reason, as the FMU backend does.
 
 It is a second implementation of the FMU wiring (a test runs both backends on the same system
@@ -38,7 +38,7 @@ from __future__ import annotations
 import math
 from typing import Callable, Mapping, Optional, Sequence
 
-from ...fmi_host import FmuCallError
+from ...builds.fmi_host import FmuCallError
 from ..units import Unit, Var
 from .base import Backend
 

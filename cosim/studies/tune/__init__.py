@@ -18,12 +18,12 @@ collapsed to one score, so ``atol = -inf`` here; the count is asserted and recor
 Parameters spanning decades are searched in log10 coordinates.
 
 One evaluation = one parameter set of one strategy on every training motion, scored by
-:mod:`cosim.design` (``objective = "peak+rms"``, the default: the mean over motions of (mean
+:mod:`cosim.studies.design` (``objective = "peak+rms"``, the default: the mean over motions of (mean
 over floors of peak / uncontrolled peak + mean over floors of RMS / uncontrolled RMS) / 2;
 ``"peak"`` or ``"rms"`` alone). An optional constraint ``max_peak_force_N``: a design whose peak
 damper force exceeds it on a training motion scores ``PENALTY`` plus the relative excess; so
 does an adaptive design whose damper estimates do not settle on ``settle_motion``
-(:func:`cosim.design.identification_diagnostics`: total variation of log10(estimate) per second
+(:func:`cosim.studies.design.identification_diagnostics`: total variation of log10(estimate) per second
 after 2 s above ``max_variation_per_s``, or at a projection bound more than ``max_time_at_bound``
 of the time), or that misses the targets on ``target_motion`` (a [[train]] label: J2, the peak
 floor acceleration over the uncontrolled one, above ``max_J2``, or the mean over floors of the RMS
@@ -40,12 +40,12 @@ Each seed's own choice (by validation among its checkpoints) is scored on the te
 the spread over seeds of the training, validation and test scores. The test motions and the
 ensemble are scored only for these choices and the defaults, and no choice looks at them.
 
-Independent sets (:mod:`cosim.motion_sets`): the training, validation and test motions share no
+Independent sets (:mod:`cosim.scenarios.motion_sets`): the training, validation and test motions share no
 record (no station and component, no seed of a synthetic motion in two sets, none twice in one
 set), and the ensemble draws no training or validation motion; a spec that breaks this is a
 one-line :class:`StudyError` naming the file, the sets and the shared record.
 
-Verdicts (:mod:`cosim.paired`): the tuned ``adaptive`` design against every other tuned design,
+Verdicts (:mod:`cosim.studies.paired`): the tuned ``adaptive`` design against every other tuned design,
 on the test motions and on the ensemble samples: per case the difference of the objective
 (adaptive minus other), its mean, a seeded bootstrap 95 % interval, the adaptive design's wins
 and the Wilcoxon signed-rank p-value; beside them the mean peak damper force and the mean peak
@@ -123,9 +123,4 @@ from .scores import objective_of, parameters_of, score_of  # noqa: F401
 from .optimizer import optimize  # noqa: F401
 from .study import identification_report, run_study  # noqa: F401
 from .summary import candidates, comparisons, motion_labels  # noqa: F401
-from .report import (  # noqa: F401
-    convergence_figure,
-    force_figure,
-    summary_markdown,
-    write_outputs,
-)
+from .report import convergence_figure, force_figure, summary_markdown, write_outputs  # noqa: F401

@@ -76,7 +76,7 @@ def check_nonnegative(name, value, unit):
 def check_number(name, value, unit, rule, ok):
     """``value`` as a float, or a one-line ``ValueError`` naming the parameter, the value and the
     rule: the check of every ground-motion parameter (records, random motions, the stochastic
-    earthquake model of :mod:`cosim.stochastic_motions`).
+    earthquake model of :mod:`cosim.scenarios.stochastic_motions`).
 
     Parameters
     ----------

@@ -22,8 +22,8 @@ from pathlib import Path
 from typing import Optional
 
 from . import experiments as ex
-from . import metrics
-from . import scenario as sc
+from .. import metrics
+from ..scenarios import scenario as sc
 
 __all__ = ["REPRODUCTIONS", "ROWS", "SENSITIVITY_WEIGHTS", "EVERY_FLOOR_WEIGHTS", "NOISE_FACTORS", "published", "dyke1996_scenario", "case_rows",
            "relative_differences", "table_markdown", "sensitivity_markdown", "reproduce"]
@@ -274,7 +274,7 @@ def reproduce(name: str, out_dir: Path, backend: Optional[str] = None, sensitivi
         sens = (sensitivity_markdown(by_weight, ref["rows"]) + "\n"
                 + sensitivity_markdown(others, ref["rows"], "design") + "\n"
                 + sensitivity_markdown(noise, ref["rows"], "noise model"))
-        from . import ground_motions as gm
+        from ..scenarios import ground_motions as gm
 
         pga_g = gm.elcentro("usgs").pga_m_per_s2 / gm.STANDARD_GRAVITY_M_PER_S2
         chopra = case_rows(dyke1996_scenario(backend, motion={"source": "elcentro", "pga_g": pga_g}),

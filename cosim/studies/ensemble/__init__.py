@@ -118,17 +118,7 @@ from .spec import (  # noqa: F401
     spec_from_dict,
 )
 from .sampling import sample_parameters, sample_scenarios  # noqa: F401
-from .samples import (  # noqa: F401
-    chunks,
-    run_sample,
-    run_samples,
-    run_serial,
-)
+from .samples import chunks, run_sample, run_samples, run_serial  # noqa: F401
 from .results_file import append_jsonl, read_jsonl, read_results  # noqa: F401
 from .run import connect, run_ensemble  # noqa: F401
-from .summary import (  # noqa: F401
-    PERCENTILES,
-    boxplots,
-    summarise,
-    write_summary,
-)
+from .summary import PERCENTILES, boxplots, summarise, write_summary  # noqa: F401

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import experiments as ex, metrics
+from .. import experiments as ex
+from ... import metrics
 from .spec import EnsembleSpec, RESULTS_FILE
 
 __all__ = ["summarise", "write_summary"]
@@ -221,7 +222,7 @@ def boxplots(spec: EnsembleSpec, rows: dict, out_dir) -> list:
     controlled strategy (the uncontrolled median, several times larger, in the panel title so
     that it does not flatten the boxes); box = quartiles, line = median, whiskers = 5 and 95 %
     percentiles, dots = samples beyond them."""
-    from .. import figures
+    from ... import figures
 
     n = spec.base.structure.stories
     labels = _labels()

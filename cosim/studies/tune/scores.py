@@ -8,7 +8,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .. import design, scenario as sc
+from .. import design
+from ...scenarios import scenario as sc
 from .spec import PENALTY, StudySpec, controller_parameters
 
 __all__ = []

@@ -7,7 +7,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from .. import experiments as ex
-from ..master import backends
+from ...master import backends
 from .spec import EnsembleError, EnsembleSpec, RESULTS_FILE
 from .results_file import append_jsonl, check_header, read_results
 from .samples import chunks, fmu_bundle, fmu_plugin, sample_task
@@ -123,7 +123,7 @@ def run_ensemble(spec: EnsembleSpec, out_dir, *, scheduler: str | None = None, w
         check_header(path, header, spec_hash)
         from distributed import as_completed
 
-        from ..master import package_versions
+        from ...master import package_versions
 
         n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
         futures = [client.submit(sample_task, spec, chunk, bundle_key, _crash_marker, _crash_sample, pure=False,

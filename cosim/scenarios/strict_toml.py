@@ -1,5 +1,5 @@
 """The strict checks every spec file of the project goes through: scenarios
-(:mod:`cosim.scenario`), ensembles (:mod:`cosim.ensemble`) and design studies (:mod:`cosim.tune`).
+(:mod:`cosim.scenarios.scenario`), ensembles (:mod:`cosim.studies.ensemble`) and design studies (:mod:`cosim.studies.tune`).
 Unknown keys, wrong types and values out of range are refused with one line that names where
 (the file and its table), the key, the value and the rule::
 

@@ -17,7 +17,7 @@ The master's own excitation ``ground.acceleration`` becomes a component ``ground
 GroundTable FMU, :mod:`fmus.ground.ground_table_fmu`) whose output ``acceleration`` is the
 record linearly interpolated at the communication points, as the master samples it.
 
-libcosim (Open Simulation Platform) reads (``src/cosim/ssp/ssp_parser.cpp``): the SSD's
+libcosim (Open Simulation Platform) reads (``src/cosim/builds/ssp/ssp_parser.cpp``): the SSD's
 ``ssd:DefaultExperiment`` (``startTime``, ``stopTime``) and, in its ``ssd:Annotations``, an
 ``ssc:Annotation type="com.opensimulationplatform"`` holding
 ``osp:Algorithm/osp:FixedStepAlgorithm baseStepSize="..."`` [s] (without it libcosim needs the
@@ -48,8 +48,8 @@ from xml.etree import ElementTree as ET
 
 from fmus.ground import ground_table as gt
 
-from .ground_motions import record_csv_text
-from .master import GROUND, INTERCHANGEABLE_MODELS, Connection
+from ..scenarios.ground_motions import record_csv_text
+from ..master import GROUND, INTERCHANGEABLE_MODELS, Connection
 
 __all__ = [
     "NAMESPACES",
@@ -232,7 +232,7 @@ def build_ground_table_fmu(out_dir, ground_motion=None) -> Path:
     """Build ``GroundTable.fmu`` into ``out_dir`` with a record (default: the benchmark's El
     Centro 1940 NS compressed five times in time, DESIGN.md section 3).
 
-    Uses :func:`cosim.build.build_fmu` (model ``"GroundTable"`` of ``build.FMU_SOURCES``) and
+    Uses :func:`cosim.builds.build.build_fmu` (model ``"GroundTable"`` of ``build.FMU_SOURCES``) and
     then writes the record into the FMU's resources (:func:`with_record`).
 
     Parameters
@@ -250,7 +250,7 @@ def build_ground_table_fmu(out_dir, ground_motion=None) -> Path:
     from . import build
 
     if ground_motion is None:
-        from .ground_motions import elcentro
+        from ..scenarios.ground_motions import elcentro
 
         ground_motion = elcentro().scaled(time_scale=0.2)
     out_dir = Path(out_dir)
@@ -347,7 +347,7 @@ def write_ssp(path, fmu_dir_or_paths: FmuPaths, connections: Sequence[Connection
         The ``.ssp`` file to write (replaced if it exists).
     fmu_dir_or_paths : folder or mapping
         A folder holding ``<Model>.fmu`` for every model used, or ``{model: path}``.
-        ``GroundTable.fmu`` is built (:func:`cosim.build.build_fmu`) if neither provides it.
+        ``GroundTable.fmu`` is built (:func:`cosim.builds.build.build_fmu`) if neither provides it.
     connections : sequence of Connection
         The master's connection table, e.g. ``cosim.master.default_connections(3)``; the source
         ``ground.acceleration`` is the output ``acceleration`` of the component ``ground``.
@@ -544,7 +544,7 @@ def _merged_units(ifaces) -> dict:
 # ---------------------------------------------------------------------------------------------
 def scenario_ssp_inputs(scenario=None) -> dict:
     """Keyword arguments of :func:`write_ssp` (all but ``path`` and ``fmu_dir_or_paths``) for a
-    scenario (:mod:`cosim.scenario`; default: the default benchmark).
+    scenario (:mod:`cosim.scenarios.scenario`; default: the default benchmark).
 
     The ground motion is the scenario's, already scaled (the ``ground`` component's own scales
     are written as 1); the stop time is the scenario's duration, or the motion's length.
@@ -558,9 +558,9 @@ def scenario_ssp_inputs(scenario=None) -> dict:
     -------
     dict
     """
-    from . import experiments as ex
-    from . import scenario as sc
-    from .master import default_connections, select_connections
+    from ..studies import experiments as ex
+    from ..scenarios import scenario as sc
+    from ..master import default_connections, select_connections
 
     s = scenario if scenario is not None else sc.validate(sc.Scenario())
     motion = sc.ground_motion(s)
@@ -692,7 +692,7 @@ args = json.loads(sys.argv[1])
 code = 1
 try:
     import numpy as np
-    from cosim.ssp import run_libcosim
+    from cosim.builds.ssp import run_libcosim
     out = run_libcosim(args["ssp"], args["record"], args["stop"], args["step"], args["log_level"])
     np.savez(args["out"], **out)
     code = 0
@@ -700,7 +700,7 @@ except BaseException as exc:
     sys.stderr.write(f"{type(exc).__name__}: {exc}\\n")
 sys.stdout.flush()
 sys.stderr.flush()
-os._exit(code)  # no exit handlers: pythonfmu 0.7.0's exit path can abort (cosim.fmi_host)
+os._exit(code)  # no exit handlers: pythonfmu 0.7.0's exit path can abort (cosim.builds.fmi_host)
 """
 
 
@@ -710,7 +710,7 @@ def run_libcosim_isolated(ssp_path, record: Sequence[str], stop_time_s: Optional
     """:func:`run_libcosim` in a child Python process; same arguments and result.
 
     The child ends with ``os._exit`` once the results are written: the FMUs' pythonfmu library
-    can corrupt memory at process exit (the reason for ``cosim.fmi_host.release_pythonfmu_state``,
+    can corrupt memory at process exit (the reason for ``cosim.builds.fmi_host.release_pythonfmu_state``,
     which libcosim does not call), and a host that only runs libcosim should not pay for it.
 
     Parameters

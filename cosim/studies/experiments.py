@@ -13,9 +13,9 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from . import metrics
-from . import scenario as sc
-from .runs import (  # noqa: F401  (the scenario runs, re-exported where callers found them)
+from .. import metrics
+from ..scenarios import scenario as sc
+from ..runs import (  # noqa: F401  (the scenario runs, re-exported where callers found them)
     frozen_gains,
     fmu_folder,
     instances,
@@ -29,7 +29,7 @@ from .runs import (  # noqa: F401  (the scenario runs, re-exported where callers
     scenario_dampers,
     response_of,
 )
-from .master.results import time_history_format
+from ..master.results import time_history_format
 
 ProgressFactory = Callable[[str, int], Callable[[int, int], None]]
 
@@ -260,7 +260,7 @@ def compare(base: sc.Scenario, out_dir: Path, fmu_paths: dict, progress: Optiona
     dict
         ``{"cases": [CaseResult], "files": [...], "table": str}``.
     """
-    from .master.results import SUFFIXES
+    from ..master.results import SUFFIXES
 
     time_history_format("runs", fmt)  # a bad format fails here, before anything is written
     out_dir = Path(out_dir)
@@ -293,7 +293,7 @@ def compare(base: sc.Scenario, out_dir: Path, fmu_paths: dict, progress: Optiona
         files.append(out_dir / name)
     (out_dir / "summary.md").write_text(markdown_table(header, rows) + "\n", encoding="utf-8")
     files.append(out_dir / "summary.md")
-    from .master import package_versions
+    from ..master import package_versions
 
     payload = {"scenario": base.to_dict(), "random_motion": RANDOM_MOTION, "versions": package_versions(),
                "cases": [{"motion": c.motion, "case": c.key, "label": c.label, "summary": c.summary,
@@ -358,7 +358,7 @@ def shown_floors(n: int, count: int = HISTORIES_EVERY_FLOOR_UP_TO) -> list:
 
 
 def _compare_figures(results, out_dir: Path, n: int) -> list:
-    from . import figures  # matplotlib: imported by the commands that draw
+    from .. import figures  # matplotlib: imported by the commands that draw
 
     files = []
     for motion in dict.fromkeys(c.motion for c in results):
@@ -419,7 +419,7 @@ def parameter_figure(result, path: Path, title: str, controller: Optional[str] =
     """
     from fmus.controller.mr_controller_fmu import DAMPER_NAMES
 
-    from . import figures
+    from .. import figures
 
     probe = f"damper_estimate.{DAMPER_NAMES[0]}"
     if controller is None:
@@ -485,8 +485,8 @@ def hysteresis(out_dir: Path, fmu_paths: dict, amplitude_m: float = 0.015, frequ
     dict
         The loops and the files written.
     """
-    from . import figures
-    from .fmi_host import FmuInstance
+    from .. import figures
+    from ..builds.fmi_host import FmuInstance
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -183,7 +183,7 @@ def build_fmu(model_name: str, out_dir: Path | str = DEFAULT_OUT_DIR, n_stories:
                            encoding="utf-8")
         extras = dict(extra_resources or {})
         if model_name == "GroundTable" and "ground_motion.csv" not in extras:
-            from .ground_motions import elcentro, record_csv_text
+            from ..scenarios.ground_motions import elcentro, record_csv_text
 
             extras["ground_motion.csv"] = record_csv_text(elcentro().scaled(time_scale=0.2))
         extra_paths = []

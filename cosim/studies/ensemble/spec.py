@@ -10,8 +10,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .. import experiments as ex, scenario as sc, strict_toml
-from ..master import backends
+from .. import experiments as ex
+from ...scenarios import scenario as sc, strict_toml
+from ...master import backends
 
 __all__ = ["EnsembleError", "EnsembleSpec", "MotionFamily", "RESULTS_FILE", "load_spec", "shipped_specs"]
 
@@ -233,7 +234,7 @@ class EnsembleSpec:
         -------
         str
         """
-        from .. import build
+        from ...builds import build
 
         text = json.dumps({"spec": self.to_dict(), "fmus": build.package_hash(), "backend": self.resolved_backend()},
                           sort_keys=True, default=list)

@@ -8,7 +8,7 @@ A generated section sits between two marker lines that name what writes it, e.g.
 
 and in C ``/* BEGIN GENERATED: ... */`` / ``/* END GENERATED: ... */``. :func:`replace_block`
 puts new content between the markers of one block; the writers (``mr-cosim docs``,
-:mod:`cosim.docs`, :func:`cosim.native.update_law_header`) and the tests that fail on a stale
+:mod:`cosim.builds.docs`, :func:`cosim.native.update_law_header`) and the tests that fail on a stale
 section share it, so what is checked is exactly what the command writes.
 """
 

@@ -79,7 +79,7 @@ def run_study(spec: StudySpec, out_dir, *, scheduler: Optional[str] = None, work
     try:
         with open(path, "a", encoding="utf-8") as fh:
             if header is None:
-                from ..master import package_versions
+                from ...master import package_versions
 
                 append_jsonl(fh, {"kind": "mr-cosim tune", "spec_hash": spec_hash, "spec": spec.to_dict(),
                                   "versions": package_versions()})

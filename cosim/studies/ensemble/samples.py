@@ -12,8 +12,9 @@ import time
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-from .. import experiments as ex, metrics
-from ..master import backends
+from .. import experiments as ex
+from ... import metrics
+from ...master import backends
 from .spec import EnsembleSpec
 from .sampling import sample_parameters, sample_scenarios
 
@@ -45,7 +46,7 @@ def run_samples(spec: EnsembleSpec, sample_ids: Sequence[int], fmu_paths: dict) 
     keys..., "criteria": {J1..}}}, "wall_time_s"}``; a run that fails (an FMU rejecting a step,
     a diverging plant) gives ``"error": message`` (the first failed strategy's) instead of
     ``"results"``: a deterministic failure is recorded once, not retried for ever. All runs go
-    through :func:`cosim.experiments.run_scenarios`: on the compiled backend every run of every
+    through :func:`cosim.studies.experiments.run_scenarios`: on the compiled backend every run of every
     sample in one batch call of the compiled loop, on the others one after another; a sample's
     row does not depend on which samples it was run with. ``wall_time_s``: the call's wall time
     shared out over its samples.
@@ -139,7 +140,7 @@ _WORKER_FMUS: dict = {}
 
 def fmu_bundle(fmu_paths: dict, n_stories: int) -> dict:
     """The FMU files' bytes and a key naming them, sent once to each worker."""
-    from .. import build
+    from ...builds import build
 
     files = {m: Path(fmu_paths[m]).read_bytes() for m in ("ShearFrame", "MRDamper", "MRController")}
     digest = hashlib.sha256(b"".join(files[m] for m in sorted(files))).hexdigest()[:12]

@@ -322,7 +322,7 @@ def high_pass(accel_m_per_s2, dt_s, f_c_hz) -> np.ndarray:
     corrected acceleration is ``u''`` (transfer function ``s^2 / (s + omega_c)^2``), and its
     velocity and displacement are ``u'`` and ``u``, which decay as ``(1 + omega_c t)
     exp(-omega_c t)`` once the excitation has ended. Solved exactly for the piecewise-linear input
-    (the reading of a sampled record, :class:`cosim.ground_motions.GroundMotion`) by
+    (the reading of a sampled record, :class:`cosim.scenarios.ground_motions.GroundMotion`) by
     ``scipy.signal.lsim`` (first-order hold, matrix exponential).
 
     Parameters

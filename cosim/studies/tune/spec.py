@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import scenario as sc, strict_toml
+from ...scenarios import scenario as sc, strict_toml
 
 __all__ = ["Dimension", "EVALUATIONS_FILE", "PENALTY", "REFERENCE_DESIGN", "StudyError", "StudySpec", "load_study", "shipped_studies", "study_from_dict"]
 
@@ -104,7 +104,7 @@ class StudySpec:
         The designs of their own (ablations) and what they hold fixed.
     records : dict
         Set name (``train``, ``validation``, ``test``, ``ensemble``) -> the record of each motion
-        (:func:`cosim.motion_sets.record_identity`).
+        (:func:`cosim.scenarios.motion_sets.record_identity`).
     origin : str
         Where the spec came from (in messages).
     """
@@ -216,7 +216,7 @@ class StudySpec:
         -------
         str
         """
-        from .. import build
+        from ...builds import build
 
         text = json.dumps({"spec": self.to_dict(), "fmus": build.package_hash()}, sort_keys=True, default=list)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -313,7 +313,7 @@ def _motions(where, raw, base: sc.Scenario, base_dir: str) -> tuple:
         except (sc.ScenarioError, ValueError, OSError) as exc:
             raise StudyError(f"{w}: {exc}") from None
         labels.append(label)
-        if window is not None:  # scenario sections (cosim.design), the run's length among them
+        if window is not None:  # scenario sections (cosim.studies.design), the run's length among them
             changes = {"ground_motion": changes, "simulation": {"duration_s": float(window)}}
         out.append((label, changes))
     if len(set(labels)) != len(labels):
@@ -444,7 +444,7 @@ def study_from_dict(data: dict, origin: str = "spec", name: str = "study", base_
         n_samples = _int(w, "ensemble_samples", data.get("ensemble_samples", espec.samples), 1)
         ensemble_cases = tuple((f"sample {i} ({ens.sample_parameters(espec, i)['motion']})",
                                 ens.sample_parameters(espec, i)["scenario_changes"]) for i in range(n_samples))
-    from .. import motion_sets
+    from ...scenarios import motion_sets
 
     try:
         records = motion_sets.check_independent({**motions, "ensemble": ensemble_cases}, w,

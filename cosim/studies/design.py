@@ -12,7 +12,7 @@ structure on the same motions (and plants)::
 Lower is better; 1 is the uncontrolled structure.
 
 Every run of an evaluation goes to the compiled closed loop in one batch call
-(:func:`cosim.experiments.run_scenarios`), many evaluations in one call where given
+(:func:`cosim.studies.experiments.run_scenarios`), many evaluations in one call where given
 together (:func:`evaluate_many`): what a design study or a Dask worker calls with a chunk of
 parameter sets. The uncontrolled runs are made once per motion and kept (:func:`references`).
 """
@@ -27,8 +27,8 @@ from typing import Mapping, Optional, Sequence
 import numpy as np
 
 from . import experiments as ex
-from . import metrics
-from . import scenario as sc
+from .. import metrics
+from ..scenarios import scenario as sc
 
 __all__ = ["TRAINING_MOTIONS", "Evaluation", "references", "evaluate_many", "evaluate"]
 
@@ -65,7 +65,7 @@ _SECTIONS = ("structure", "damper", "ground_motion", "simulation")
 def _motion_scenario(base: sc.Scenario, motion: Mapping) -> sc.Scenario:
     """The base scenario on one case: ``motion`` holds ``[ground_motion]`` keys, or scenario
     sections (``ground_motion``, ``structure``, ``damper``, ``simulation``: a sampled plant of an
-    ensemble, :func:`cosim.ensemble.sample_parameters`)."""
+    ensemble, :func:`cosim.studies.ensemble.sample_parameters`)."""
     m = dict(motion)
     if any(k in _SECTIONS for k in m):
         return base.replace(**m)
@@ -78,7 +78,7 @@ SETTLE_AFTER_S = 2.0
 
 
 def _slots(s: sc.Scenario) -> tuple:
-    from .master import damper_instances
+    from ..master import damper_instances
 
     return damper_instances(s.damper.stories) if s.damper.enabled else ()
 
@@ -198,7 +198,7 @@ def evaluate_many(base: sc.Scenario, strategy: str, parameter_sets: Sequence[Map
     """One :class:`Evaluation` per parameter set (MRController.fmu names, added to the base
     scenario's ``[controller.parameters]``), all runs in one batch of the compiled loop when the
     base scenario's backend is ``compiled`` (else one run at a time on its backend:
-    :func:`cosim.experiments.run_scenarios`).
+    :func:`cosim.studies.experiments.run_scenarios`).
 
     Parameters
     ----------

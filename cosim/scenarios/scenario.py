@@ -107,7 +107,7 @@ from fmus.damper.mr_damper_models import V_MAX_SPENCER_V
 from . import ground_motions as gm
 from . import strict_toml
 from . import stochastic_motions as stm
-from .master import BACKENDS, ORDERS
+from ..master import BACKENDS, ORDERS
 
 #: the seeded noise sources: scaled by ``rms_m_per_s2``, on their own time scale
 NOISE_SOURCES = ("band-limited", "kanai-tajimi")
@@ -262,7 +262,7 @@ class GroundMotionSpec:
     omega_g_rad_per_s, zeta_g : float
         Kanai-Tajimi filter.
     arias_m_per_s, d5_95_s, t_mid_s, f_mid_hz, f_slope_hz_per_s, zeta_f, f_c_hz : float
-        The Rezaeian & Der Kiureghian model (:func:`cosim.stochastic_motions.rezaeian_der_kiureghian`).
+        The Rezaeian & Der Kiureghian model (:func:`cosim.scenarios.stochastic_motions.rezaeian_der_kiureghian`).
     """
     source: str = "elcentro"
     path: str = ""
@@ -612,7 +612,7 @@ def shipped_files(folder: str) -> dict:
     dict
         Name (the file's stem) -> path, sorted by name.
     """
-    return {p.stem: p for p in sorted((Path(__file__).resolve().parent / "data" / folder).glob("*.toml"))}
+    return {p.stem: p for p in sorted((Path(__file__).resolve().parents[1] / "data" / folder).glob("*.toml"))}
 
 
 def shipped_scenarios() -> dict:
@@ -777,7 +777,7 @@ def fmu_parameters(s: Scenario) -> dict:
     """Parameters of the structure and of one damper and its controller, with ShearFrame.fmu /
     MRDamper.fmu / MRController.fmu names: what every damper story shares (``[damper]``,
     ``[damper.parameters]``, ``[controller]``, ``[controller.parameters]``).
-    :func:`cosim.experiments.instance_parameters` gives each damper story its instances' own,
+    :func:`cosim.studies.experiments.instance_parameters` gives each damper story its instances' own,
     with the story's overrides and the controller's story and nominal model.
 
     Parameters

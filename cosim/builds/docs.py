@@ -16,7 +16,7 @@ Numbers that a command can write are not retyped into prose (STYLE of the Refere
 * the **strategy codes and design constants** of ``fmus/controller_native/src/mrc_law.h``, from
   the Python law (:func:`cosim.native.law_constants`).
 
-Each sits between markers (:mod:`cosim.generated`). ``tests/test_generated_docs.py`` fails when a
+Each sits between markers (:mod:`cosim.builds.generated`). ``tests/test_generated_docs.py`` fails when a
 section differs from what this module would write now.
 """
 
@@ -24,12 +24,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import generated, native
+from . import generated
+from .. import native
 
 __all__ = ["ROOT", "FMU_READMES", "variable_table_markdown", "expected_files", "write_all"]
 
 #: The checkout's root (the package's parent folder).
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 #: FMU model -> (README path from the root, how to get its variable table).
 FMU_READMES = {
     "MRDamper": "fmus/damper/README.md",

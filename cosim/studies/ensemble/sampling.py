@@ -6,8 +6,9 @@ import math
 
 import numpy as np
 
-from .. import experiments as ex, scenario as sc
-from ..master import damper_instances
+from .. import experiments as ex
+from ...scenarios import scenario as sc
+from ...master import damper_instances
 from .spec import EnsembleSpec, SEED_LIMIT, STRUCTURE_KEYS, damper_prefix
 
 __all__ = ["sample_parameters", "sample_scenarios"]

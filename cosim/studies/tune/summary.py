@@ -37,7 +37,7 @@ def motion_labels(spec: StudySpec) -> dict:
 
 
 def comparisons(spec: StudySpec, summary: dict) -> list:
-    """The paired verdicts (:mod:`cosim.paired`): the tuned :data:`REFERENCE_DESIGN` against
+    """The paired verdicts (:mod:`cosim.studies.paired`): the tuned :data:`REFERENCE_DESIGN` against
     every other tuned design, on the test motions and on the ensemble samples; the objective
     per case, and beside it the mean over the cases of the peak damper force and of the peak
     inter-story drift of both designs.
