@@ -25,7 +25,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from cosim import identify as ident  # noqa: E402
+from cosim import identification as ident  # noqa: E402
 from fmus.damper import mr_damper_models as dm  # noqa: E402
 
 COLUMNS = "time=t,displacement=D:mm,voltage=Y:V,force=F:N"

@@ -452,7 +452,7 @@ def cmd_identify(args) -> int:
     int
         The exit status (0).
     """
-    from . import identify
+    from . import identification as identify
 
     out = Path(args.out) if args.out else DEFAULT_RESULTS / f"identify_{Path(args.data).stem}"
     # every check (file, columns, cells, times, window, voltage) and the fit run before anything is written

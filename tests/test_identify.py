@@ -23,7 +23,7 @@ import pytest
 
 from cosim import cli, native
 from cosim.master.backends import compiled
-from cosim import identify as ident
+from cosim import identification as ident
 from cosim.scenarios import scenario as sc
 from fmus.damper import mr_damper_fmu
 from fmus.damper import mr_damper_models as dm

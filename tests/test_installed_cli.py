@@ -120,7 +120,7 @@ def test_identify_then_run_with_the_identified_damper(tmp_path):
     # a 4 s synthetic LuGre record at 3 kHz, stroke in mm, written by the installed package
     code = textwrap.dedent("""
         import sys
-        from cosim import identify
+        from cosim import identification as identify
         from fmus.damper import mr_damper_models as dm
         syn = identify.synthetic_record(dm.PRESETS["lugre_fit_spencer"], duration_s=4.0, rate_hz=3000.0)
         identify.write_csv(sys.argv[1], {"t": syn["time_s"], "D": syn["displacement_m"], "Y": syn["voltage_V"],
