@@ -7,16 +7,16 @@ import sys
 from pathlib import Path
 
 # Nothing heavier than argparse at import: ``mr-cosim --help`` and every command's ``--help``
-# answer at once; each command imports what it uses (tests/test_startup.py checks).
+# answer at once; each command imports what it uses (tests/repository/test_startup.py checks).
 
 DEFAULT_RESULTS = Path("results")
-#: ``cosim.master.BACKENDS`` (tests/test_startup.py checks that the two agree).
+#: ``cosim.master.BACKENDS`` (tests/repository/test_startup.py checks that the two agree).
 BACKEND_CHOICES = ("fmu", "direct", "compiled")
-#: ``cosim.builds.build.DEFAULT_OUT_DIR`` (tests/test_startup.py checks that the two agree).
+#: ``cosim.builds.build.DEFAULT_OUT_DIR`` (tests/repository/test_startup.py checks that the two agree).
 DEFAULT_FMU_DIR = Path("build") / "fmus"
-#: ``cosim.master.results.SUFFIXES``, the first the default format (tests/test_startup.py checks).
+#: ``cosim.master.results.SUFFIXES``, the first the default format (tests/repository/test_startup.py checks).
 TIME_HISTORY_SUFFIXES = {"arrow": ".arrow", "csv": ".csv"}
-#: ``cosim.studies.reproduce.REPRODUCTIONS`` (tests/test_startup.py checks that the two agree).
+#: ``cosim.studies.reproduce.REPRODUCTIONS`` (tests/repository/test_startup.py checks that the two agree).
 REPRODUCTIONS = ("dyke1996",)
 FORMAT_HELP = ("file format of the time histories: arrow (default: an Arrow IPC file, exact, streamed as the run "
                "goes, read by pyarrow, pandas.read_feather, polars, R arrow) or csv (the same values as text, "

@@ -259,7 +259,7 @@ def read_build_options(resources: Optional[str]) -> dict:
 #: the FMU libraries whose interpreter shutdown is already hooked (one exit handler per library)
 _SHUTDOWN_HOOKED: set[str] = set()
 #: set in the environment to leave the exit path as pythonfmu has it (the regression tests'
-#: negative control, tests/test_host_exit.py)
+#: negative control, tests/fmi/test_host_exit.py)
 NO_EXIT_HOOK_ENV = "MR_COSIM_NO_EXIT_HOOK"
 
 

@@ -126,7 +126,7 @@ def build_asce20(basement_floor: bool = False) -> list:
     basement_floor : bool
         True: the variant with a floor at B-1 (W14x22 beams, its nodes tied), still massless and
         condensed out; the shipped model is False. (The first five frequencies differ by less
-        than 0.1 %: tests/test_buildings.py.)
+        than 0.1 %: tests/scenarios/test_buildings.py.)
 
     Returns
     -------
@@ -229,7 +229,7 @@ asce20.npz: the ASCE 20-story benchmark building, linear, condensed to its 20 fl
 ================================================================================================
 
 Written by: python -m cosim.buildings.shipped --write (cosim/buildings/shipped.py: build_asce20,
-asce20); checked against a rebuild by tests/test_buildings.py. Arrays M [kg], K [N/m], C [N.s/m],
+asce20); checked against a rebuild by tests/scenarios/test_buildings.py. Arrays M [kg], K [N/m], C [N.s/m],
 20 x 20, floors 1 (bottom) to 20 (roof).
 
 Building: the 20-story benchmark building of Ohtori Y., Christenson R.E., Spencer B.F. Jr.,
@@ -274,7 +274,7 @@ six_story.toml: the six-story building of Jansen & Dyke (2000)
 ==============================================================
 
 Written by: python -m cosim.buildings.shipped --write (cosim/buildings/shipped.py: six_story);
-checked against a rebuild by tests/test_buildings.py. Floors 1 (bottom) to 6.
+checked against a rebuild by tests/scenarios/test_buildings.py. Floors 1 (bottom) to 6.
 
 Building: the six-story laboratory-scale shear building of Jansen L.M., Dyke S.J. (2000),
 Semiactive control strategies for MR dampers: comparative study, ASCE Journal of Engineering

@@ -16,7 +16,7 @@ Numbers that a command can write are not retyped into prose (STYLE of the Refere
 * the **strategy codes and design constants** of ``fmus/controller_native/src/mrc_law.h``, from
   the Python law (:func:`cosim.native.law_constants`).
 
-Each sits between markers (:mod:`cosim.builds.generated`). ``tests/test_generated_docs.py`` fails when a
+Each sits between markers (:mod:`cosim.builds.generated`). ``tests/repository/test_generated_docs.py`` fails when a
 section differs from what this module would write now.
 """
 

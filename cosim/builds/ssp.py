@@ -29,7 +29,7 @@ initial values; ``ssd:Connections``. Its XML reader matches the literal prefixes
 
 :func:`run_libcosim` runs such a package in libcosim through ``libcosimpy`` (an optional
 dependency). libcosim's fixed-step algorithm is a Jacobi scheme; :mod:`cosim.master` in order
-``"jacobi"`` mimics it (see ``tests/test_ssp.py`` for the comparison). One difference remains:
+``"jacobi"`` mimics it (see ``tests/master/test_ssp.py`` for the comparison). One difference remains:
 libcosim's clock counts integer nanoseconds and ``fmi2DoStep`` receives ``t_k = k h_ns / 1e9``
 and ``h_k = t_k+1 - t_k``, which differ from the master's ``k h`` and ``h`` in the last bits
 (relative 1e-16 .. 5e-13). The passive and clipped-optimal loops agree with the master to

@@ -21,7 +21,7 @@ the Bouc-Wen force acts through its voltage filter), then the damper's step over
 ``t_k+1 - t_k`` with the inputs held: MRDamper at a communication step of that length. Uneven
 timestamps are therefore simulated at each sample's own step, not resampled. The C port of the
 damper (``cosim/csrc/mrc_loop.c``, ``mrc_damper_series``) runs it when a C compiler is found
-(the same bits as the Python classes, tests/test_identify.py); else the Python classes do, about
+(the same bits as the Python classes, tests/studies/test_identify.py); else the Python classes do, about
 35-40 times slower (measured by benchmarks/bench_identify.py).
 """
 

@@ -147,7 +147,7 @@ class CoSimulation:
     against the monolithic solution of the benchmark plant at constant voltage (smooth input,
     h = 0.5 ms) the largest floor-1 absolute-acceleration error is 2.7x (Bouc-Wen, 0 and 1 V)
     to 5.5x (LuGre, 1 V) that of Gauss-Seidel; the other floors and the displacements are
-    hardly affected (tests/test_master.py).
+    hardly affected (tests/master/test_master.py).
     """
 
     def __init__(self, models: Mapping[str, str], connections: Optional[Sequence[Connection]] = None, *,

@@ -119,7 +119,7 @@ class CaseResult:
 #: above, one column per quantity (the largest over the floors, with the floor where it is).
 TABLE_PER_FLOOR_UP_TO = 3
 #: The widest the terminal table of more floors than :data:`TABLE_PER_FLOOR_UP_TO` may be
-#: [characters], whatever the number of floors (tests/test_metrics_n_floors.py holds it there).
+#: [characters], whatever the number of floors (tests/studies/test_metrics_n_floors.py holds it there).
 TABLE_MAX_WIDTH = 200
 
 

@@ -827,7 +827,7 @@ class LuGreDamper:
 #: class docstring). Classical RK4 is stable for real eigenvalues up to h*lambda = 2.785. With
 #: 1.5 the integrator error (against solve_ivp of the same held input) is ~1e-5..1e-4 NRMSE at
 #: the 1.5 cm / 2.5 Hz test, far below the 1 % budget (numbers in fmus/damper/README.md,
-#: checked by tests/test_damper_models.py); 2.0-2.7 gave ~1e-3 at 2.25 V.
+#: checked by tests/physics/test_damper_models.py); 2.0-2.7 gave ~1e-3 at 2.25 V.
 _RK4_H_LAMBDA = 1.5
 #: Upper limit of sub-steps per step; beyond it the inputs are unphysical for this device.
 _RK4_MAX_SUBSTEPS = 20000

@@ -1,6 +1,6 @@
 /* A minimal FMI 2.0 co-simulation importer in C: the tests run it to show that the project's
- * FMUs load and run as any FMU does in a non-Python tool (tests/test_native_controller.py:
- * MRControllerNative.fmu with no Python in the process; tests/test_c_host.py: every FMU, the
+ * FMUs load and run as any FMU does in a non-Python tool (tests/c/test_native_controller.py:
+ * MRControllerNative.fmu with no Python in the process; tests/c/test_c_host.py: every FMU, the
  * pythonfmu ones with libpython preloaded; under wine, the win64 binary).
  *
  * Usage: fmi2_cs_harness STEPS STEP_S ROUNDS FMU [FMU...]

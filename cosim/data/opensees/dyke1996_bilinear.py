@@ -11,7 +11,7 @@ Yield drifts ``YIELD_DRIFT_M`` (story 1..3; 6.7, 3.8, 2.4 mm): 1.25 times the st
 uncontrolled (5.37, 3.07, 1.90 mm, rounded up to two digits), under the benchmark record (El Centro 1940 NS compressed five times in time, PGA
 3.42 m/s2) as it is, so the frame stays elastic under that record and yields when it is scaled
 up: at amplitude x2 the peak ductilities are above 1 in every story (docs/opensees.md has the
-numbers, from tests/test_opensees_nonlinear.py). ``PARAMETERS`` may override
+numbers, from tests/master/test_opensees_nonlinear.py). ``PARAMETERS`` may override
 ``yield_drift_m`` (three values) and ``post_yield_ratio``.
 
 Convention of the OpenSees structure (docs/opensees.md): FLOOR_NODES bottom to top, DOF 1, the

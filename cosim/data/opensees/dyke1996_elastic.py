@@ -14,7 +14,7 @@ one from floor i to the ground of stiffness sum_j K_ij (the row sum). For this K
 story springs 5.16e5, 6.84e5, 6.84e5 N/m and one spring of 0.02e5 = 2000 N/m from floor 2 to the
 ground; C (row sums 125, 0, 0) is of shear-frame form: story dashpots 125, 50, 50 N.s/m. Each is a
 zeroLength element in the lateral direction with an Elastic material (E = the stiffness, eta = the
-dashpot), so the model's K and C are the published ones exactly (tests/test_opensees_frame.py
+dashpot), so the model's K and C are the published ones exactly (tests/physics/test_opensees_frame.py
 reads them back from OpenSees).
 
 Convention of the OpenSees structure (docs/opensees.md): FLOOR_NODES bottom to top, DOF 1, the

@@ -28,7 +28,7 @@ def band_limited_white_noise(duration_s, dt_s, f_low_hz, f_high_hz, rms_m_per_s2
     one zero-padded FFT convolution of a length with no prime factor above 5
     (:func:`next_fast_length`), not through n-point FFTs: an n with a large prime factor makes
     those slow (600 001 = 19 x 23 x 1373 samples, a 600 s record at 1 ms: about 0.5 s against
-    0.05 s). The two give the same signal to round-off (relative 1e-15; tests/test_ground_motions.py).
+    0.05 s). The two give the same signal to round-off (relative 1e-15; tests/scenarios/test_ground_motions.py).
 
     Consequences: the periodogram of the whole record is zero outside the band (to round-off)
     and flat on average inside it; the signal is periodic over the record (the filter is

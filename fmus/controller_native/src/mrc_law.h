@@ -1,13 +1,13 @@
 /* The MR-damper control law of MRControllerNative.fmu: a C99 port of
  * fmus/controller/mr_controller_laws.py (ControllerConfig, MRControllerLaw).
  *
- * The two implementations are kept in step by tests/test_native_controller.py, which feeds
+ * The two implementations are kept in step by tests/c/test_native_controller.py, which feeds
  * both FMUs the same inputs and compares every output. The per-step arithmetic here follows the
  * Python code operation for operation (same order of additions and multiplications, the same
  * libm functions exp/expm1), so that on the same platform the adaptive strategy reproduces the
  * Python build bit for bit; the clipped-optimal gains come from mrc_lqg.c (a second
  * implementation of the Riccati design), which agrees with scipy's to 1e-13 of the largest
- * gain at the default design (4e-12 at h = 0.1 ms, 4e-11 for 50 stories; tests/test_native_lqg.py).
+ * gain at the default design (4e-12 at h = 0.1 ms, 4e-11 for 50 stories; tests/c/test_native_lqg.py).
  *
  * No dependency beyond the C standard library. No global state: one mrc_law per FMU instance.
  */
