@@ -1,4 +1,4 @@
-"""mr-cosim identify (cosim/identification.py): reading a measured record, the fit, the outputs and their use.
+"""mr-cosim identify (cosim/identification/): reading a measured record, the fit, the outputs and their use.
 
 References, each independent of what it checks:
 

@@ -1,4 +1,4 @@
-"""Design studies (cosim/studies/tune.py, mr-cosim tune) on tiny budgets: seconds, not minutes.
+"""Design studies (cosim/studies/tune/, mr-cosim tune) on tiny budgets: seconds, not minutes.
 
 References: a toy objective with a planted optimum (the optimizer must find it), an
 uninterrupted run (a resumed one must equal it bit for bit), the exact evaluation count of the
