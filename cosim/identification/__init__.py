@@ -52,8 +52,8 @@ __all__ = [
     "write_csv",
 ]
 
-from .record import (
-    # noqa: F401     ColumnSpec,
+from .record import (  # noqa: F401
+    ColumnSpec,
     DEFAULT_TRAIN_FRACTION,
     IdentifyError,
     MIN_SAMPLES_PER_PARAMETER,

@@ -41,8 +41,8 @@ __all__ = [
     "check_number",
 ]
 
-from .checks import (
-    # noqa: F401     CSV_TIME_STEP_REL_TOL,
+from .checks import (  # noqa: F401
+    CSV_TIME_STEP_REL_TOL,
     GroundMotionError,
     GroundMotionFileNotFoundError,
     STANDARD_GRAVITY_M_PER_S2,
