@@ -4,14 +4,14 @@ Numbers that a command can write are not retyped into prose (STYLE of the Refere
 
 * each FMU's **variable table** in its ``fmus/<fmu>/README.md``, from the FMU's own variable
   table (the one that registers the variables and writes the model description);
-* the **comparison table** of ``docs/results.md``, from ``docs/compare/summary.md`` (what
+* the **comparison table** of ``docs/results.md``, from ``docs/data/compare/summary.md`` (what
   ``mr-cosim compare`` writes, committed as it ran);
-* the **design-study table** of ``docs/study.md``, from ``docs/study/summary.md`` (what
+* the **design-study table** of ``docs/study.md``, from ``docs/data/study/summary.md`` (what
   ``mr-cosim tune default`` writes);
-* the **ensemble tables** of ``docs/ensembles.md``, from ``docs/ensemble/summary.md`` (what
+* the **ensemble tables** of ``docs/ensembles.md``, from ``docs/data/ensemble/summary.md`` (what
   ``mr-cosim ensemble default`` writes; its first four tables, over all samples);
-* the **validation tables** of ``docs/validation.md``, from ``docs/validation/table.md`` and
-  ``sensitivity.md`` (what ``mr-cosim reproduce dyke1996 --out docs/validation`` writes);
+* the **validation tables** of ``docs/validation.md``, from ``docs/data/validation/table.md`` and
+  ``sensitivity.md`` (what ``mr-cosim reproduce dyke1996 --out docs/data/validation`` writes);
 * the **strategy table** of ``docs/fmus.md``, from ``mr_controller_laws.STRATEGIES``;
 * the **strategy codes and design constants** of ``fmus/controller_native/src/mrc_law.h``, from
   the Python law (:func:`cosim.native.law_constants`).
@@ -179,7 +179,7 @@ def expected_files(root: Path = ROOT) -> dict:
                                             variable_table_markdown(model))
     results = root / "docs" / "results.md"
     out[results] = generated.replace_block(results.read_text(encoding="utf-8"), "compare table",
-                                           _summary_table(root / "docs" / "compare" / "summary.md"))
+                                           _summary_table(root / "docs" / "data" / "compare" / "summary.md"))
     fmus_page = root / "docs" / "fmus.md"
     out[fmus_page] = generated.replace_block(fmus_page.read_text(encoding="utf-8"), "strategies",
                                              strategy_table_markdown())
@@ -187,17 +187,17 @@ def expected_files(root: Path = ROOT) -> dict:
     text = ensembles.read_text(encoding="utf-8")
     for i in range(4):
         text = generated.replace_block(text, f"ensemble table {i + 1}",
-                                       _summary_table(root / "docs" / "ensemble" / "summary.md", i))
+                                       _summary_table(root / "docs" / "data" / "ensemble" / "summary.md", i))
     out[ensembles] = text
     study = root / "docs" / "study.md"
     out[study] = generated.replace_block(study.read_text(encoding="utf-8"), "study table",
-                                         _summary_table(root / "docs" / "study" / "summary.md"))
+                                         _summary_table(root / "docs" / "data" / "study" / "summary.md"))
     validation = root / "docs" / "validation.md"
     text = validation.read_text(encoding="utf-8")
     for block, file, index in (("validation table", "table.md", 0), ("validation sensitivity", "sensitivity.md", 0),
                                ("validation designs", "sensitivity.md", 1), ("validation noise", "sensitivity.md", 2),
                                ("validation record", "sensitivity.md", 3)):
-        text = generated.replace_block(text, block, _summary_table(root / "docs" / "validation" / file, index))
+        text = generated.replace_block(text, block, _summary_table(root / "docs" / "data" / "validation" / file, index))
     out[validation] = text
     header = native.NATIVE_DIR / "src" / "mrc_law.h"
     out[header] = generated.replace_block(header.read_text(encoding="utf-8"), "law constants",

@@ -255,7 +255,7 @@ _FIRST_MODE_RAD_PER_S = float(2.0 * math.pi * sfm.natural_frequencies_hz(sfm.dyk
 #: design study ``mr-cosim tune default`` (cosim/data/studies/default.toml: differential evolution
 #: with equal budgets for every strategy on El Centro and band-limited noise, the choice made on
 #: held-out validation motions, the adaptive designs' estimates required to settle and their El
-#: Centro 8 s responses to reach J2 <= 0.295 and an RMS ratio <= 0.1545; results in docs/study/). The values are the study's ``best_parameters.toml``, digit for digit
+#: Centro 8 s responses to reach J2 <= 0.295 and an RMS ratio <= 0.1545; results in docs/data/study/). The values are the study's ``best_parameters.toml``, digit for digit
 #: (tests/studies/test_tune.py holds them equal).
 #: The tuned adaptation gains of ``(K11, K12, C11, C12, M11)`` of story 1 (the study's
 #: ``adaptation.P[1..5]``); :func:`default_adaptation_gains` gives every entry of any story its

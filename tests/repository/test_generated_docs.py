@@ -2,10 +2,10 @@
 and the committed summaries it writes them from are what the commands produce.
 
 * each FMU's variable table in its README, from the FMU's variable table;
-* the results, study and ensemble pages' tables, from ``docs/compare/summary.md``,
-  ``docs/study/summary.md``, ``docs/ensemble/summary.md``;
+* the results, study and ensemble pages' tables, from ``docs/data/compare/summary.md``,
+  ``docs/data/study/summary.md``, ``docs/data/ensemble/summary.md``;
 * the strategy table (docs/fmus.md) and the native header's constants, from the Python law;
-* slow: a fresh ``mr-cosim compare`` (compiled backend) writes ``docs/compare/summary.md``
+* slow: a fresh ``mr-cosim compare`` (compiled backend) writes ``docs/data/compare/summary.md``
   again, every cell at its printed digits, and the orderings docs/results.md states hold in it.
 """
 
@@ -58,7 +58,7 @@ def test_fresh_compare_writes_the_committed_summary(tmp_path):
 
     base = sc.Scenario().replace(simulation={"backend": "compiled"})
     experiments.compare(base, tmp_path, {})
-    fresh, committed = _cells(tmp_path / "summary.md"), _cells(docs.ROOT / "docs" / "compare" / "summary.md")
+    fresh, committed = _cells(tmp_path / "summary.md"), _cells(docs.ROOT / "docs" / "data" / "compare" / "summary.md")
     assert fresh.keys() == committed.keys() and len(committed) == 2 * len(experiments.COMPARE_CASES)
     for key, want in committed.items():
         for got_cell, want_cell in zip(fresh[key], want):

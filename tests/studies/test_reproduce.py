@@ -106,8 +106,8 @@ def test_command_writes_the_issue_schema(tmp_path):
 
 
 def test_committed_validation_table_is_what_the_command_writes(tmp_path):
-    # docs/validation/ is the command's output, committed: a changed plant or design must be rerun
-    root = Path(__file__).resolve().parents[2] / "docs" / "validation"
+    # docs/data/validation/ is the command's output, committed: a changed plant or design must be rerun
+    root = Path(__file__).resolve().parents[2] / "docs" / "data" / "validation"
     out = reproduce.reproduce("dyke1996", tmp_path)
     assert (root / "table.md").read_text(encoding="utf-8") == out["table"]
     assert (root / "sensitivity.md").read_text(encoding="utf-8") == out["sensitivity"]
@@ -149,7 +149,7 @@ def test_fmu_and_native_controller_give_the_compiled_row(table, fmu_paths, nativ
 
 
 def _sensitivity_tables():
-    text = (Path(__file__).resolve().parents[2] / "docs" / "validation" / "sensitivity.md").read_text(encoding="utf-8")
+    text = (Path(__file__).resolve().parents[2] / "docs" / "data" / "validation" / "sensitivity.md").read_text(encoding="utf-8")
     tables = []
     for block in text.strip().split("\n\n"):
         rows = [[c.strip() for c in line.strip("|").split("|")] for line in block.splitlines()[2:]]

@@ -75,12 +75,12 @@ def test_the_study_figures_on_el_centro_8s_reproduce_on_their_building():
 
 
 def test_study_table_of_the_study_page_is_the_committed_summary():
-    """The study page's table is docs/study/summary.md's, and its cited scores are there."""
+    """The study page's table is docs/data/study/summary.md's, and its cited scores are there."""
     readme = (ROOT / "docs" / "study.md").read_text(encoding="utf-8")
-    summary_md = (ROOT / "docs" / "study" / "summary.md").read_text(encoding="utf-8")
+    summary_md = (ROOT / "docs" / "data" / "study" / "summary.md").read_text(encoding="utf-8")
     table = summary_md.split("\n\n")[1]
     assert table in readme
-    summary = json.loads((ROOT / "docs" / "study" / "summary.json").read_text(encoding="utf-8"))
+    summary = json.loads((ROOT / "docs" / "data" / "study" / "summary.json").read_text(encoding="utf-8"))
     e = summary["strategies"]
     results = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
     # the scores docs/results.md cites, each as the committed summary has it at the printed digits
@@ -107,7 +107,7 @@ def test_the_readme_headline_quotes_the_committed_results():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     found = readme.split("## What it found", 1)[1].split("\n## ", 1)[0]
     found = " ".join(found.split())
-    e = json.loads((ROOT / "docs" / "study" / "summary.json").read_text(encoding="utf-8"))["strategies"]
+    e = json.loads((ROOT / "docs" / "data" / "study" / "summary.json").read_text(encoding="utf-8"))["strategies"]
     test = {d: e[d]["tuned"]["test"]["objective"] for d in ("adaptive", "clipped-optimal")}
     assert f"({test['adaptive']:.3f} against {test['clipped-optimal']:.3f})" in found
     median = {d: e[d]["tuned"]["ensemble"]["percentiles_5_50_95"][1] for d in ("adaptive", "clipped-optimal")}

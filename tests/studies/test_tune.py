@@ -255,11 +255,11 @@ def test_cli_tune_writes_parameters_a_scenario_can_load(tmp_path, capsys):
 
 def test_shipped_defaults_are_the_committed_study_designs():
     """The FMU defaults of the adaptive and clipped-optimal strategies are the designs of the
-    committed study (docs/study/best_parameters.toml, written by `mr-cosim tune default`),
+    committed study (docs/data/study/best_parameters.toml, written by `mr-cosim tune default`),
     digit for digit; the passive strategy kept its default (the study's validation chose it)."""
     from fmus.controller import mr_controller_fmu, mr_controller_laws
 
-    path = Path(__file__).resolve().parents[2] / "docs" / "study" / "best_parameters.toml"
+    path = Path(__file__).resolve().parents[2] / "docs" / "data" / "study" / "best_parameters.toml"
     best = tomllib.loads(path.read_text(encoding="utf-8"))
     assert mr_controller_fmu.fmu_parameters(mr_controller_laws.TUNED_ADAPTIVE) == best["adaptive"]
     assert mr_controller_fmu.fmu_parameters(mr_controller_laws.TUNED_CLIPPED_OPTIMAL) == best["clipped-optimal"]
@@ -466,7 +466,7 @@ def test_quick_study_on_dask_equals_the_one_worker_run_and_has_the_schema(quick_
 @pytest.mark.slow
 @needs_compiler
 def test_a_perturbed_study_summary_cell_makes_docs_check_fail(quick_runs, tmp_path):
-    """The study table of docs/study.md is generated from docs/study/summary.md: with the quick
+    """The study table of docs/study.md is generated from docs/data/study/summary.md: with the quick
     study's summary in a copy of the docs, `mr-cosim docs` writes the table, `--check` then passes,
     and one changed digit in the summary makes it fail, naming docs/study.md."""
     import shutil
@@ -479,7 +479,7 @@ def test_a_perturbed_study_summary_cell_makes_docs_check_fail(quick_runs, tmp_pa
     for rel in docs.FMU_READMES.values():
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(repo / rel, tmp_path / rel)
-    summary = tmp_path / "docs" / "study" / "summary.md"
+    summary = tmp_path / "docs" / "data" / "study" / "summary.md"
     shutil.copy(root / "one" / "summary.md", summary)
     assert docs.write_all(root=tmp_path) == [tmp_path / "docs" / "study.md"]  # the quick study's table written
     assert docs.write_all(check=True, root=tmp_path) == []
@@ -496,7 +496,7 @@ def test_a_perturbed_study_summary_cell_makes_docs_check_fail(quick_runs, tmp_pa
 def test_the_chosen_parameters_reproduce_the_test_scores(quick_runs):
     """best_parameters.toml evaluated afresh on the spec's test motions gives the summary's test
     scores to 1e-12 (the same runs: only the summing order could differ). At the final study the
-    same check runs on docs/study/."""
+    same check runs on docs/data/study/."""
     from cosim.studies import design
 
     spec, root, one, _ = quick_runs
