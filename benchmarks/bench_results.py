@@ -187,7 +187,7 @@ def motion_time(folder: Path, scen: Path, repeats: int) -> float:
     """Median wall time [s] of making a scenario's ground motion, each in a fresh process (the
     scenario module keeps the motions it made) timed after its imports (what the motion costs
     the command, the imports being paid by the start-up)."""
-    code = ("import sys, time\nfrom cosim import scenario as sc\ns = sc.load(sys.argv[1])\n"
+    code = ("import sys, time\nfrom cosim.scenarios import scenario as sc\ns = sc.load(sys.argv[1])\n"
             "t0 = time.perf_counter()\nsc.ground_motion(s)\nprint(time.perf_counter() - t0)")
     return median(float(subprocess.run([sys.executable, "-c", code, str(scen)], cwd=folder, env=user_env(),
                                        capture_output=True, text=True, check=True).stdout)
@@ -197,7 +197,7 @@ def motion_time(folder: Path, scen: Path, repeats: int) -> float:
 def motion_only(folder: Path, scen: Path) -> tuple:
     """(wall [s], max RSS [MB]) of making a scenario's ground motion alone, in a fresh process."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-c", "import sys\nfrom cosim import scenario as sc\n"
+    proc = subprocess.Popen([sys.executable, "-c", "import sys\nfrom cosim.scenarios import scenario as sc\n"
                              "sc.ground_motion(sc.load(sys.argv[1]))", str(scen)], cwd=folder, env=user_env())
     _, status, usage = os.wait4(proc.pid, 0)
     return time.perf_counter() - t0, usage.ru_maxrss / 1024.0

@@ -217,7 +217,7 @@ def test_the_shipped_study_spec_runs_on_a_tiny_budget(name, tmp_path):
 
 
 def test_the_shipped_study_spec_loads_from_the_installed_package(tmp_path):
-    proc = subprocess.run([sys.executable, "-c", "from cosim import tune; s = tune.load_study('default'); "
+    proc = subprocess.run([sys.executable, "-c", "from cosim.studies import tune; s = tune.load_study('default'); "
                            "print(len(s.strategies), len(s.test), len(s.ensemble))"],
                           capture_output=True, text=True, cwd=tmp_path, env={**os.environ, "PYTHONPATH": ""})
     assert proc.returncode == 0, proc.stderr
