@@ -7,16 +7,16 @@ import sys
 from pathlib import Path
 
 # Nothing heavier than argparse at import: ``mr-cosim --help`` and every command's ``--help``
-# answer at once; each command imports what it uses (tests/test_startup.py checks).
+# answer at once; each command imports what it uses (tests/repository/test_startup.py checks).
 
 DEFAULT_RESULTS = Path("results")
-#: ``cosim.master.BACKENDS`` (tests/test_startup.py checks that the two agree).
+#: ``cosim.master.BACKENDS`` (tests/repository/test_startup.py checks that the two agree).
 BACKEND_CHOICES = ("fmu", "direct", "compiled")
-#: ``cosim.build.DEFAULT_OUT_DIR`` (tests/test_startup.py checks that the two agree).
+#: ``cosim.builds.build.DEFAULT_OUT_DIR`` (tests/repository/test_startup.py checks that the two agree).
 DEFAULT_FMU_DIR = Path("build") / "fmus"
-#: ``cosim.master.results.SUFFIXES``, the first the default format (tests/test_startup.py checks).
+#: ``cosim.master.results.SUFFIXES``, the first the default format (tests/repository/test_startup.py checks).
 TIME_HISTORY_SUFFIXES = {"arrow": ".arrow", "csv": ".csv"}
-#: ``cosim.reproduce.REPRODUCTIONS`` (tests/test_startup.py checks that the two agree).
+#: ``cosim.studies.reproduce.REPRODUCTIONS`` (tests/repository/test_startup.py checks that the two agree).
 REPRODUCTIONS = ("dyke1996",)
 FORMAT_HELP = ("file format of the time histories: arrow (default: an Arrow IPC file, exact, streamed as the run "
                "goes, read by pyarrow, pandas.read_feather, polars, R arrow) or csv (the same values as text, "
@@ -24,7 +24,7 @@ FORMAT_HELP = ("file format of the time histories: arrow (default: an Arrow IPC 
 
 
 def _positive_stories(text: str) -> int:
-    from . import build as fmu_build
+    from .builds import build as fmu_build
 
     try:
         value = int(text)
@@ -49,7 +49,7 @@ def cmd_build(args) -> int:
     int
         Exit status.
     """
-    from . import build as fmu_build
+    from .builds import build as fmu_build
 
     out = Path(args.out)
     models = fmu_build.available_models()
@@ -83,7 +83,7 @@ def cmd_docs(args) -> int:
     int
         0, or 1 when ``--check`` finds a stale section.
     """
-    from . import docs
+    from .builds import docs
 
     if not (docs.ROOT / "docs").is_dir():
         raise ValueError(f"{docs.ROOT}: not a checkout of mr-cosim (no docs/); run it from the source tree")
@@ -108,7 +108,7 @@ def cmd_validate(args) -> int:
     int
         0 if every FMU is clean, else 1.
     """
-    from . import build as fmu_build
+    from .builds import build as fmu_build
 
     folder = Path(args.dir)
     if not folder.is_dir():
@@ -165,7 +165,7 @@ def progress_bars(desc: str, total: int):
 
 
 def _load_scenario(path, backend=None):
-    from . import scenario as sc
+    from .scenarios import scenario as sc
 
     s = sc.load(path) if path else sc.Scenario(name="default")
     if backend:  # checked again: a backend may not run the scenario's structure
@@ -175,17 +175,9 @@ def _load_scenario(path, backend=None):
 
 def _fmus_for(s, args):
     """The FMU folder context of a run: built (or --fmus) for the FMU backend, none otherwise."""
-    import contextlib
+    from . import runs
 
-    from . import experiments
-    from .master import backends
-
-    if not backends.get(s.simulation.backend).runs_fmus:
-        if args.native_controller:
-            raise ValueError(f"--native-controller runs MRControllerNative.fmu: it needs backend 'fmu', not "
-                             f"{s.simulation.backend!r} (the compiled backend already runs the C law)")
-        return contextlib.nullcontext({})
-    return experiments.fmu_folder(s.structure.stories, args.fmus, args.native_controller)
+    return runs.fmus_for(s, args.fmus, args.native_controller)
 
 
 def _run_imports(s, fmt) -> tuple:
@@ -204,7 +196,7 @@ def _ground_motion_while_importing(s, fmt):
     import importlib
     from concurrent.futures import ThreadPoolExecutor
 
-    from . import scenario as sc
+    from .scenarios import scenario as sc
 
     with ThreadPoolExecutor(max_workers=1) as pool:
         making = pool.submit(sc.ground_motion, s)
@@ -226,16 +218,15 @@ def cmd_run(args) -> int:
     int
         Exit status.
     """
-    from . import experiments
+    from . import runs
 
     s = _load_scenario(args.scenario, args.backend)
     out = Path(args.out) if args.out else DEFAULT_RESULTS / s.name
     motion = _ground_motion_while_importing(s, args.format)  # a bad record fails here, before anything is written
-    with _fmus_for(s, args) as paths:
-        steps = int(round(experiments.duration_of(s, motion) / s.simulation.step_s))
-        data_path = out / f"{s.name}{TIME_HISTORY_SUFFIXES[args.format]}"  # its folder made when the run starts
-        result, summary = experiments.run_scenario_to_file(s, paths, data_path, args.format,
-                                                           progress_bars(s.name, steps), motion)
+    steps = int(round(runs.duration_of(s, motion) / s.simulation.step_s))
+    data_path = out / f"{s.name}{TIME_HISTORY_SUFFIXES[args.format]}"  # its folder made when the run starts
+    result, summary = runs.run(s, fmus=args.fmus, native_controller=args.native_controller, path=data_path,
+                               fmt=args.format, progress=progress_bars(s.name, steps), motion=motion)
     json_path = result.write_json(out / f"{s.name}.json", scenario=s.to_dict(), metrics=summary)
     rows = result.info["time_histories"]["rows"]
     print(f"{s.name}: {rows} rows, {result.info.get('wall_time_s', float('nan')):.2f} s wall time")
@@ -249,7 +240,7 @@ def cmd_run(args) -> int:
         print(f"  peak damper force {summary['peak_damper_force_N']:.1f} N")
     if "residual_drift_m" in summary:
         print("  residual drift [mm] " + ", ".join(f"{1e3 * v:.3f}" for v in summary["residual_drift_m"])
-              + f" (mean over the run's last {experiments.RESIDUAL_WINDOW_S:g} s)")
+              + f" (mean over the run's last {runs.RESIDUAL_WINDOW_S:g} s)")
     if "peak_ductility" in summary:
         print("  peak ductility " + ", ".join(f"{v:.3f}" for v in summary["peak_ductility"])
               + f" (stories beyond yield: {summary['plastic_connections']})")
@@ -270,7 +261,7 @@ def cmd_compare(args) -> int:
     int
         Exit status.
     """
-    from . import experiments
+    from .studies import experiments
 
     s = _load_scenario(args.scenario, args.backend)
     out = Path(args.out) if args.out else DEFAULT_RESULTS / "compare"
@@ -300,7 +291,7 @@ def cmd_reproduce(args) -> int:
     int
         Exit status.
     """
-    from . import reproduce
+    from .studies import reproduce
 
     out = Path(args.out) if args.out else DEFAULT_RESULTS / "reproduce" / args.name
     report = reproduce.reproduce(args.name, out, backend=args.backend)
@@ -327,7 +318,7 @@ def cmd_hysteresis(args) -> int:
     int
         Exit status.
     """
-    from . import experiments
+    from .studies import experiments
 
     out = Path(args.out) if args.out else DEFAULT_RESULTS / "hysteresis"
     with experiments.fmu_folder(3, args.fmus) as paths:
@@ -353,7 +344,8 @@ def cmd_ssp(args) -> int:
     int
         Exit status.
     """
-    from . import experiments, ssp
+    from .studies import experiments
+    from .builds import ssp
 
     s = _load_scenario(args.scenario)
     out = Path(args.out)
@@ -381,13 +373,13 @@ def cmd_ensemble(args) -> int:
     """
     from tqdm import tqdm
 
-    from . import ensemble
+    from .studies import ensemble
 
     spec = ensemble.load_spec(args.spec)
     if args.backend:
         import dataclasses
 
-        from . import scenario as sc
+        from .scenarios import scenario as sc
 
         spec = dataclasses.replace(spec, backend=args.backend)
         # a backend may not run the base scenario's structure: one line before any work
@@ -434,7 +426,7 @@ def cmd_tune(args) -> int:
 
     from tqdm import tqdm
 
-    from . import tune
+    from .studies import tune
 
     spec = tune.load_study(args.spec)
     if args.budget is not None:
@@ -475,7 +467,7 @@ def cmd_identify(args) -> int:
     int
         The exit status (0).
     """
-    from . import identify
+    from . import identification as identify
 
     out = Path(args.out) if args.out else DEFAULT_RESULTS / f"identify_{Path(args.data).stem}"
     # every check (file, columns, cells, times, window, voltage) and the fit run before anything is written
