@@ -267,7 +267,7 @@ def _opensees_fmu(script: str, digest: str, n_stories: int) -> Path:
     import atexit
     import shutil
 
-    from . import build as fmu_build
+    from .builds import build as fmu_build
 
     folder = tempfile.mkdtemp(prefix="mrcosim_opensees_fmu_")
     atexit.register(shutil.rmtree, folder, True)
