@@ -523,11 +523,16 @@ def test_discrete_matrices_computed_once_per_step_size(monkeypatch):
         return real_expm(a)
 
     monkeypatch.setattr(sfm, "expm", counting_expm)
+    monkeypatch.setattr(sfm, "_DISCRETISATION_CACHE", {})  # empty: what this process discretised before
     p = sfm.dyke1996_params()
     frame = sfm.ShearFrame(p, dt_s=DT_S)
     # precomputed in __init__: one discretisation, two exponentials (the xg'', f1 columns and those
     # of f2..fN, discretize_zoh)
     assert len(calls) == 2
+    # a second frame of the same building and step reuses it (the module cache), the very array
+    again = sfm.ShearFrame(sfm.BuildingMatrices.from_shear_frame(p), dt_s=DT_S)
+    assert len(calls) == 2
+    assert again._abd(DT_S)[-1].tobytes() == frame._abd(DT_S)[-1].tobytes()
     for _ in range(100):
         frame.step(0.1, 1.0, DT_S)
     assert len(calls) == 2

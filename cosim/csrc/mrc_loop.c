@@ -233,7 +233,7 @@ typedef struct {
     double *s, *z, *tmp, *yv;     /* ShearFrame: z = [x; x'; xg''; f_1..f_n], s = z[:2n] */
     device_t *dev;
     double *fin;                  /* the structure's force input of each device (its story) */
-    const double *abd_p[MRC_N_STORIES], *y_p[MRC_N_STORIES]; /* the column prefixes, m = 1..n */
+    const double *abd_p[MRC_N_STORIES], *a_p[MRC_N_STORIES]; /* the column prefixes, m = 1..n */
     double *row;                  /* every channel's value at the recorded point */
     int n_channels;
 } loop_t;
@@ -266,13 +266,22 @@ static int force_prefix(const loop_t *L) {
     return m;
 }
 
-/* DirectShearFrame._refresh: y = Y z with the current force inputs (a non-finite force is not
- * applied: what the direct adapter keeps from its previous refresh at this state) */
+/* DirectShearFrame._refresh (ShearFrame._outputs_at) with the current force inputs (a non-finite
+ * force is not applied: what the direct adapter keeps from its previous refresh at this state):
+ * y = [x; x'; A_acc z; drifts; drift velocities] */
 static void structure_outputs(loop_t *L) {
-    int m;
+    const int n = L->n, n2 = L->n2;
+    const double *s = L->s;
+    double *y = L->yv;
+    int m, i;
     set_forces(L);
     m = force_prefix(L);
-    mrc_matvec(L->r->gemv, L->ny, L->n2 + 1 + m, L->y_p[m - 1], L->z, L->yv);
+    for (i = 0; i < n2; i++) y[i] = s[i];
+    mrc_matvec(L->r->gemv, n, n2 + 1 + m, L->a_p[m - 1], L->z, y + n2);
+    y[3 * n] = s[0];
+    for (i = 1; i < n; i++) y[3 * n + i] = s[i] - s[i - 1];
+    y[4 * n] = s[n];
+    for (i = 1; i < n; i++) y[4 * n + i] = s[n + i] - s[n + i - 1];
 }
 
 /* an output of the structure without feedthrough (x, x', drift, drift velocity), from the
@@ -602,9 +611,9 @@ int mrc_run_one(mrc_run *r) {
         size_t off_a = 0, off_y = 0;
         for (d = 0; d < n; d++) {  /* the prefixes of m = d + 1 columns of forces, one after another */
             L.abd_p[d] = r->abd + off_a;
-            L.y_p[d] = r->ymat + off_y;
+            L.a_p[d] = r->amat + off_y;
             off_a += (size_t)L.n2 * (size_t)(L.n2 + 2 + d);
-            off_y += (size_t)L.ny * (size_t)(L.n2 + 2 + d);
+            off_y += (size_t)L.n * (size_t)(L.n2 + 2 + d);
         }
     }
     rc = 0;

@@ -94,7 +94,9 @@ typedef struct {
                                 prefixes one after another: 2n x (2n + 1 + m) for m = 1..n (a
                                 product uses the prefix of m = the highest story with a nonzero
                                 force, at least 1: what ShearFrame does) */
-    const double *ymat;      /* output map Y (5n rows), its n column prefixes the same way */
+    const double *amat;      /* the acceleration rows of the output map (n rows), its n column
+                                prefixes the same way (the other outputs are the state and its
+                                differences: ShearFrame._outputs_at) */
     const double *ground;    /* n_steps + 1 samples */
     const double *fixed_force; /* n: structure.damper_force[i] where no damper drives it */
     const mrc_device *dev;   /* n_dev dampers */

@@ -247,6 +247,7 @@ def fmu_parameters(fields: dict) -> dict:
     return out
 
 
+@functools.lru_cache(maxsize=16)  # ControllerConfig is frozen: one object per number of stories
 def default_config(n_stories: int) -> "law.ControllerConfig":
     """ControllerConfig defaults, with the nominal structure sized for ``n_stories``.
 

@@ -64,6 +64,7 @@ __all__ = [
     "mck_matrices",
     "state_space",
     "output_matrix",
+    "acceleration_matrix",
     "output_names",
     "natural_frequencies_hz",
     "discretize_zoh",
@@ -631,6 +632,26 @@ def output_matrix(p) -> np.ndarray:
     return y
 
 
+def acceleration_matrix(p) -> np.ndarray:
+    """The rows of the absolute accelerations in the output map, shape (N, 3N + 1).
+
+    ``xa'' = A_acc [x; x'; xg''; f_1..f_N]``: rows ``2N..3N-1`` of :func:`output_matrix`
+    (``[-M^-1 K, -M^-1 C, 0, M^-1 Gamma]``). The other outputs are the state itself and its
+    differences (drifts), computed without a product (:class:`ShearFrame`).
+
+    Parameters
+    ----------
+    p : BuildingMatrices or ShearFrameParams
+        The building.
+
+    Returns
+    -------
+    ndarray
+    """
+    n = as_matrices(p).n_stories
+    return np.ascontiguousarray(output_matrix(p)[2 * n : 3 * n])
+
+
 #: Output groups of the structure (FMU variable base names) and their units, in output order.
 OUTPUT_GROUPS = (("displacement", "m"), ("velocity", "m/s"), ("absolute_acceleration", "m/s2"), ("drift", "m"),
                  ("drift_velocity", "m/s"))
@@ -726,15 +747,39 @@ def discretize_zoh(p, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     return ad, bd
 
 
+#: Bound of the discretisation cache (:func:`_finite_discretisation`): distinct (building, step) pairs kept.
+DISCRETISATION_CACHE_SIZE = 64
+_DISCRETISATION_CACHE: dict = {}
+
+
 def _finite_discretisation(p, dt_s: float) -> np.ndarray | None:
-    """``[Ad | Bd]`` over ``dt_s`` if it and ``A``, ``B`` are all finite, else None."""
+    """``[Ad | Bd]`` over ``dt_s`` if it and ``A``, ``B`` are all finite, else None.
+
+    Cached (read-only arrays) by the bytes of M, K, C and ``dt_s``: the same building and step
+    give the identical array (a run's structure FMU, its direct adapter and the compiled loop
+    discretise once between them). At most :data:`DISCRETISATION_CACHE_SIZE` entries (the
+    oldest dropped first).
+    """
+    _check_dt(dt_s)
+    b = as_matrices(p)
+    key = (b.M.tobytes(), b.K.tobytes(), b.C.tobytes(), float(dt_s))
+    if key in _DISCRETISATION_CACHE:
+        return _DISCRETISATION_CACHE[key]
     with np.errstate(all="ignore"):
-        a, b = state_space(p)
-        if not (np.isfinite(a).all() and np.isfinite(b).all()):
-            return None
-        ad, bd = discretize_zoh(p, dt_s)
-    abd = np.ascontiguousarray(np.hstack([ad, bd]))
-    return abd if np.isfinite(abd).all() else None
+        a, bb = state_space(b)
+        if not (np.isfinite(a).all() and np.isfinite(bb).all()):
+            abd = None
+        else:
+            ad, bd = discretize_zoh(b, dt_s)
+            abd = np.ascontiguousarray(np.hstack([ad, bd]))
+            if np.isfinite(abd).all():
+                abd.flags.writeable = False
+            else:
+                abd = None
+    if len(_DISCRETISATION_CACHE) >= DISCRETISATION_CACHE_SIZE:
+        del _DISCRETISATION_CACHE[next(iter(_DISCRETISATION_CACHE))]
+    _DISCRETISATION_CACHE[key] = abd
+    return abd
 
 
 def computability_error(p, dt_s: float = DEFAULT_STEP_S) -> str | None:
@@ -813,17 +858,20 @@ class ShearFrame:
     Notes
     -----
     The state is ``s = [x; x']`` (m, m/s) relative to the ground, zero initially. One step is
-    one fused mat-vec ``s+ = [Ad | Bd] [s; xg''; f_1..f_m]``; the outputs are one mat-vec
-    ``y = Y [s; xg''; f_1..f_m]`` (``output_matrix``), where ``m`` is the highest story whose
+    one fused mat-vec ``s+ = [Ad | Bd] [s; xg''; f_1..f_m]``. Of the outputs only the absolute
+    accelerations need a product, ``xa'' = A_acc [s; xg''; f_1..f_m]``
+    (:func:`acceleration_matrix`, N rows); the displacements and velocities are the state,
+    the drifts and drift velocities its differences ``x_i - x_i-1`` (one subtraction each, what
+    a row of +-1 and zeros of the whole output map gives). ``m`` is the highest story whose
     force is nonzero (at least 1): the columns of the stories above, whose forces are 0, are
-    left out of the product. So a building with one damper in story 1 computes exactly the
-    2N + 2 column products of the shear frame with its one force (bit for bit, whatever BLAS
-    does with a longer row), and a loop that multiplies the same prefix of columns computes the
-    same bits. ``[Ad | Bd]`` is cached per step size in a dict keyed by ``dt_s`` (with its
-    column prefixes): computed once per distinct step size, never per step. The cache is not
-    bounded (a master that passes a different dt every step would fill it). A step whose new
-    state or outputs would not be finite is refused (ValueError naming the variable and the
-    cause), the state unchanged.
+    left out of the products. A loop that multiplies the same prefixes of columns with the same
+    BLAS function (the compiled backend's) computes the same bits. ``[Ad | Bd]`` is cached per
+    step size in a dict keyed by ``dt_s`` (with its column prefixes): computed once per
+    distinct step size, never per step (and shared between frames of the same building through
+    the bounded module cache of the discretisation). The per-frame cache is not bounded (a
+    master that passes a different dt every step would fill it). A step whose new state or
+    outputs would not be finite is refused (ValueError naming the variable and the cause), the
+    state unchanged.
     """
 
     def __init__(self, params, dt_s: float | None = None):
@@ -845,8 +893,11 @@ class ShearFrame:
         self._f = self._z[2 * n + 1 :]
         self._tmp = np.zeros(2 * n)
         self._y = np.zeros(5 * n)
-        out = output_matrix(matrices)
-        self._out = [np.ascontiguousarray(out[:, : 2 * n + 1 + m]) for m in range(1, n + 1)]
+        self._y_acc = self._y[2 * n : 3 * n]
+        self._y_drift = self._y[3 * n + 1 : 4 * n]
+        self._y_drift_v = self._y[4 * n + 1 :]
+        acc = acceleration_matrix(matrices)
+        self._acc = [np.ascontiguousarray(acc[:, : 2 * n + 1 + m]) for m in range(1, n + 1)]
         self._abd_cache: dict[float, list] = {float(dt_check): self._prefixes(abd)}
         x_view = self._z[:n].view()
         v_view = self._z[n : 2 * n].view()
@@ -880,15 +931,24 @@ class ShearFrame:
     def _abd(self, dt_s):
         abd = self._abd_cache.get(dt_s)
         if abd is None:
-            with np.errstate(all="ignore"):
-                ad, bd = discretize_zoh(self.matrices, dt_s)  # validates dt_s
-            full = np.ascontiguousarray(np.hstack([ad, bd]))
-            if not np.isfinite(full).all():
+            full = _finite_discretisation(self.matrices, dt_s)  # validates dt_s
+            if full is None:
                 raise ValueError(f"step size = {dt_s!r} s: the structure's discretised matrices for this step are "
                                  "not finite (step rejected, state unchanged)")
             abd = self._prefixes(full)
             self._abd_cache[float(dt_s)] = abd
         return abd
+
+    def _outputs_at(self, m: int) -> None:
+        """``self._y`` = the outputs at the state and forces of the work vector (see Notes)."""
+        n, n2 = self._n, self._n2
+        z, y = self._z, self._y
+        y[:n2] = z[:n2]
+        np.dot(self._acc[m - 1], z[: n2 + 1 + m], out=self._y_acc)
+        y[3 * n] = z[0]
+        np.subtract(z[1:n], z[: n - 1], out=self._y_drift)
+        y[4 * n] = z[n]
+        np.subtract(z[n + 1 : n2], z[n : n2 - 1], out=self._y_drift_v)
 
     def nonfinite_message(self, index: int, value: float) -> str:
         """The message of a step refused because its new state or outputs are not finite.
@@ -993,7 +1053,7 @@ class ShearFrame:
             if finite_state:
                 before = self._s.copy()
                 self._s[:] = tmp
-                np.dot(self._out[m - 1], z[:k], out=self._y)
+                self._outputs_at(m)
                 if np.isfinite(self._y).all():
                     return
                 self._s[:] = before
@@ -1005,7 +1065,7 @@ class ShearFrame:
 
     def _output_array(self, damper_forces_N):
         m = self._set_forces(damper_forces_N)  # the xg'' column of the output map is zero
-        np.dot(self._out[m - 1], self._z[: self._n2 + 1 + m], out=self._y)
+        self._outputs_at(m)
         return self._y
 
     def outputs(self, damper_forces_N) -> list[float]:

@@ -2,7 +2,8 @@
 
 What runs in C (``cosim/csrc/mrc_loop.c``, one call per run or per batch of runs):
 
-* the ShearFrame step ``s+ = [Ad | Bd] [s; xg''; f]`` and its outputs ``y = Y [s; xg''; f]``;
+* the ShearFrame step ``s+ = [Ad | Bd] [s; xg''; f]`` and its outputs (the state, its
+  differences and the accelerations ``A_acc [s; xg''; f]``, as ShearFrame computes them);
 * the MRDamper, LuGre (exact z update) or Spencer Bouc-Wen (RK4 with the per-step sub-step
   rule and the linear velocity hold), ported from ``fmus/damper/mr_damper_models.py`` line for
   line;
@@ -114,7 +115,7 @@ class _Run(ctypes.Structure):
     _fields_ = [
         ("n", ctypes.c_int), ("n_dev", ctypes.c_int), ("with_controller", ctypes.c_int),
         ("jacobi", ctypes.c_int), ("n_steps", ctypes.c_long), ("h", ctypes.c_double),
-        ("abd", ctypes.c_void_p), ("ymat", ctypes.c_void_p), ("ground", ctypes.c_void_p),
+        ("abd", ctypes.c_void_p), ("amat", ctypes.c_void_p), ("ground", ctypes.c_void_p),
         ("fixed_force", ctypes.c_void_p), ("dev", ctypes.c_void_p), ("n_ctl_inputs", ctypes.c_int),
         ("gemv", ctypes.c_void_p),
         ("decimation", ctypes.c_long), ("n_rec", ctypes.c_int), ("rec", ctypes.c_void_p),
@@ -331,7 +332,7 @@ def _same_as_numpy(address: int, n_stories: int) -> bool:
     lib = library(n_stories)
     rng = np.random.default_rng(20261218)
     n = n_stories
-    for m, k in ((2 * n, 2 * n + 2), (4 * n, 2 * n + 2), (1 + 2 * n, 3 * n + 2)):
+    for m, k in ((2 * n, 2 * n + 2), (2 * n, 3 * n + 1), (n, 2 * n + 2), (n, 3 * n + 1), (1 + 2 * n, 3 * n + 2)):
         for _ in range(20):
             a = np.ascontiguousarray(rng.standard_normal((m, k)) * 10.0 ** rng.integers(-6, 6, (m, k)))
             x = rng.standard_normal(k) * 10.0 ** rng.integers(-6, 6, k)
@@ -429,19 +430,19 @@ _MATRICES_CACHE: dict = {}
 
 
 def _structure_matrices(frame, h: float) -> tuple:
-    """[Ad | Bd] and Y of the building, computed as ShearFrame does (read-only arrays, cached by
-    the matrices and the step)."""
+    """[Ad | Bd] and the acceleration rows A_acc of the building's output map, as ShearFrame
+    multiplies them (read-only arrays, cached by the matrices and the step)."""
     from fmus.structure import shear_frame_models as sfm
 
-    params = frame.params
-    key = (tuple(np.asarray(m, dtype=float).tobytes() for m in sfm.mck_matrices(params)), h)
+    b = frame.matrices
+    key = (b.M.tobytes(), b.K.tobytes(), b.C.tobytes(), h)
     hit = _MATRICES_CACHE.get(key)
     if hit is not None:
         return hit
-    ad, bd = sfm.discretize_zoh(params, h)
-    full, out = np.hstack([ad, bd]), sfm.output_matrix(params)
-    n2 = ad.shape[0]
-    n = n2 // 2
+    full = frame._abd(h)[-1]  # the frame's own [Ad | Bd] for h (one discretisation per building and step)
+    out = sfm.acceleration_matrix(b)
+    n = b.n_stories
+    n2 = 2 * n
     # the column prefixes of [x; x'; xg''; f_1..f_m], m = 1..n, one after another (mrc_loop.h)
     abd = np.ascontiguousarray(np.concatenate([full[:, :n2 + 1 + m].ravel() for m in range(1, n + 1)]))
     y = np.ascontiguousarray(np.concatenate([out[:, :n2 + 1 + m].ravel() for m in range(1, n + 1)]))
@@ -533,9 +534,10 @@ def _channels(n: int, slots: Sequence, with_controller: bool) -> dict:
     return ch
 
 
-def _source(sim, port: str, units: dict, slots: Sequence, rows: dict) -> tuple:
-    """(kind, index, value) of the C loop's source of input ``port`` (mrc_loop.h MRC_SRC_*)."""
-    feeding = next((c for c in sim.connections if c.target == port), None)
+def _source(sim, port: str, units: dict, slots: Sequence, rows: dict, feeds: dict) -> tuple:
+    """(kind, index, value) of the C loop's source of input ``port`` (mrc_loop.h MRC_SRC_*);
+    ``feeds``: input port -> the first connection that drives it."""
+    feeding = feeds.get(port)
     if feeding is None:
         inst, var = port.split(".", 1)
         value = sim.fixed_inputs.get(port, units[inst].variables[var].start)
@@ -613,19 +615,23 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
         structure.frame.discrete_matrices(h)
     except ValueError as exc:
         raise structure.failed_step_error(0.0, exc) from exc
-    abd, ymat = _structure_matrices(structure.frame, h)
+    abd, amat = _structure_matrices(structure.frame, h)
     slots = _slots(sim)
     with_controller = bool(slots) and all(slot.controller in units for slot in slots)
     run.slots = slots
     r.n, r.n_steps, r.h = n, n_steps, h
-    r.abd, r.ymat, r.ground = run._ptr(abd), run._ptr(ymat), run._ptr(ground)
+    r.abd, r.amat, r.ground = run._ptr(abd), run._ptr(amat), run._ptr(ground)
     r.jacobi = 1 if sim.order == "jacobi" else 0
     r.with_controller = int(with_controller)
     fixed = np.array([float(sim.fixed_inputs.get(f"structure.damper_force[{i}]",
                                                  structure.variables[f"damper_force[{i}]"].start))
                       for i in range(1, n + 1)])
     r.fixed_force = run._ptr(fixed)
-    rows = {name: j for j, name in enumerate(_structure_outputs(n))}
+    structure_outputs = _structure_outputs(n)
+    rows = {name: j for j, name in enumerate(structure_outputs)}
+    feeds: dict = {}
+    for c in sim.connections:
+        feeds.setdefault(c.target, c)
     devices = (_Device * max(len(slots), 1))()
     run.keep.append(devices)
     ctl_inputs = ctl_fmu.input_names(n)
@@ -646,8 +652,8 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
         dev.bw_zbound = 0.0 if lugre else p.z_bound_m()
         dev.bw_linear_hold = 0 if lugre else int(damper.velocity_hold == "linear")
         for field, var in (("displacement", "displacement"), ("velocity", "velocity"), ("voltage", "voltage")):
-            spec = _source(sim, f"{slot.damper}.{var}", units, slots, rows)
-            if spec[0] == _SRC_OUTPUT and _STRUCTURE_FEEDTHROUGH in _structure_outputs(n)[spec[1]]:
+            spec = _source(sim, f"{slot.damper}.{var}", units, slots, rows, feeds)
+            if spec[0] == _SRC_OUTPUT and _STRUCTURE_FEEDTHROUGH in structure_outputs[spec[1]]:
                 raise ValueError(f"backend 'compiled': {slot.damper}.{var} is fed by a feedthrough output; "
                                  "use backend 'direct'")
             _set_source(getattr(dev, field), spec)
@@ -673,7 +679,7 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
         dev.ctl_start = run._ptr(starts)
         sources = (_Source * len(ctl_inputs))()
         for j, name in enumerate(ctl_inputs):
-            _set_source(sources[j], _source(sim, f"{slot.controller}.{name}", units, slots, rows))
+            _set_source(sources[j], _source(sim, f"{slot.controller}.{name}", units, slots, rows, feeds))
         run.keep.append(sources)
         dev.ctl_in = ctypes.addressof(sources)
     r.n_dev = len(slots)
@@ -701,7 +707,7 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
     if chunk_rows > 0:
         n_rows = min(n_rows, chunk_rows)
         r.chunk_rows = n_rows
-    out = np.zeros((n_rows, max(len(cols), 1)))
+    out = np.empty((n_rows, max(len(cols), 1)))  # every row is written before it is read
     r.decimation, r.n_rec, r.rec, r.out = decimation, len(cols), run._ptr(rec), run._ptr(out)
     run.data = out
     return run

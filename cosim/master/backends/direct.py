@@ -65,6 +65,27 @@ def _isfinite(x) -> bool:
         return False
 
 
+_TABLE_METADATA: dict = {}
+
+
+def _table_metadata(table) -> tuple:
+    """(variables, dependencies, parameter start values) of a variable table, made once per
+    table: the tables are built once per model and number of stories and shared (their
+    VarSpec entries are frozen), so a unit copies three dicts instead of reading thousands of
+    entries. Keyed by the entries' identities (the cached entry keeps them alive); at most 64."""
+    key = tuple(map(id, table))
+    hit = _TABLE_METADATA.get(key)
+    if hit is None:
+        variables = {s.name: Var(s.name, s.causality, s.type, int(s.start) if s.type == "Integer" else float(s.start))
+                     for s in table}
+        hit = (variables, {s.name: tuple(s.depends_on) for s in table if s.causality == "output"},
+               {s.name: variables[s.name].start for s in table if s.causality == "parameter"}, tuple(table))
+        if len(_TABLE_METADATA) >= 64:
+            del _TABLE_METADATA[next(iter(_TABLE_METADATA))]
+        _TABLE_METADATA[key] = hit
+    return hit[:3]
+
+
 class DirectUnit(Unit):
     """Common part of the direct adapters: variable metadata, parameters, errors.
 
@@ -85,11 +106,10 @@ class DirectUnit(Unit):
     def __init__(self, name: str, table, clock: Optional[list] = None):
         self.name = name
         self.clock = clock if clock is not None else [0.0]
-        self.variables = {s.name: Var(s.name, s.causality, s.type,
-                                      int(s.start) if s.type == "Integer" else float(s.start))
-                          for s in table}
-        self.dependencies = {s.name: tuple(s.depends_on) for s in table if s.causality == "output"}
-        self._param_values = {s.name: self.variables[s.name].start for s in table if s.causality == "parameter"}
+        variables, dependencies, param_values = _table_metadata(table)
+        self.variables = dict(variables)
+        self.dependencies = dict(dependencies)
+        self._param_values = dict(param_values)
         self._t0 = 0.0
         self.initialized = False
         self.freed = False
