@@ -378,9 +378,24 @@ class Wiring:
         The FMU's variable table.
     getters : dict, optional
         Variable name -> function returning a value computed on demand (feedthrough outputs).
+    refresh : callable, optional
+        ``refresh()`` brings the outputs named in ``refreshed`` up to date in :attr:`values`
+        (and clears :attr:`inputs_changed`); called before such an output is read while
+        :attr:`inputs_changed` is set, once per ``fmi2GetReal`` call.
+    refreshed : sequence of str
+        The outputs ``refresh`` computes.
+
+    Notes
+    -----
+    ``fmi2GetReal`` and ``fmi2SetReal`` take a batched path: one call reads or writes all its
+    value references from :attr:`values` (one ``refresh`` at most, then a getter only for
+    the variables that have one), instead of pythonfmu's dispatch through every variable's
+    getter or setter. Calls that name anything else than Real variables (reads) or Real
+    inputs (writes) go through pythonfmu's own methods, with their errors.
     """
 
-    def __init__(self, slave, specs: Sequence[VarSpec], getters: Optional[dict[str, Callable[[], float]]] = None):
+    def __init__(self, slave, specs: Sequence[VarSpec], getters: Optional[dict[str, Callable[[], float]]] = None,
+                 refresh: Optional[Callable[[], None]] = None, refreshed: Sequence[str] = ()):
         self.slave = slave
         hook_interpreter_shutdown(slave)
         self.specs = tuple(specs)
@@ -399,9 +414,16 @@ class Wiring:
         self._track_life_cycle(slave)
         self._parameter_indices = [i for i, s in enumerate(self.specs) if s.causality == "parameter"]
         getters = dict(getters or {})
+        refreshed_set = set(refreshed)
+        first_vr = len(slave.vars)
+        custom: list = [None] * len(self.specs)
         for i, spec in enumerate(self.specs):
             cls = Real if spec.type == "Real" else Integer
-            getter = getters.pop(spec.name, None) or self._plain_getter(i)
+            custom[i] = getters.pop(spec.name, None)
+            if spec.name in refreshed_set:
+                getter = self._refreshed_getter(i, refresh)
+            else:
+                getter = custom[i] or self._plain_getter(i)
             setter = None
             if spec.causality == "input":
                 setter = self._input_setter(i)
@@ -419,6 +441,49 @@ class Wiring:
             slave.register_variable(cls(spec.name, **kwargs), nested=False)
         if getters:
             raise ValueError(f"getters for unknown variables: {sorted(getters)}")
+        if refreshed_set - set(self.index):
+            raise ValueError(f"refreshed outputs not in the table: {sorted(refreshed_set - set(self.index))}")
+        if first_vr == 0:  # value reference == table index: the batched access (class Notes)
+            self._install_batched_access(slave, custom, refresh, {self.index[n] for n in refreshed_set})
+
+    def _refreshed_getter(self, i, refresh):
+        values = self.values
+
+        def get():
+            if self.inputs_changed:
+                refresh()
+            return values[i]
+
+        return get
+
+    def _install_batched_access(self, slave, custom: list, refresh, refreshed: set) -> None:
+        """fmi2GetReal / fmi2SetReal on :attr:`values` directly (see the class Notes)."""
+        values = self.values
+        real = frozenset(i for i, s in enumerate(self.specs) if s.type == "Real")
+        real_inputs = frozenset(i for i in real if self.specs[i].causality == "input")
+        computed = frozenset(i for i, g in enumerate(custom) if g is not None)
+        refreshed = frozenset(refreshed)
+        get_real, set_real = slave.get_real, slave.set_real  # pythonfmu's, for everything else
+
+        def batched_get_real(vrs):
+            if not real.issuperset(vrs):
+                return get_real(vrs)
+            if refreshed and self.inputs_changed and not refreshed.isdisjoint(vrs):
+                refresh()
+            if computed.isdisjoint(vrs):
+                return [values[vr] for vr in vrs]
+            return [values[vr] if custom[vr] is None else float(custom[vr]()) for vr in vrs]
+
+        def batched_set_real(vrs, new):
+            if not (vrs and real_inputs.issuperset(vrs)):
+                return set_real(vrs, new)
+            for vr, value in zip(vrs, new):
+                values[vr] = value
+            self.inputs_changed = True
+            return None
+
+        slave.get_real = batched_get_real
+        slave.set_real = batched_set_real
 
     def _track_life_cycle(self, slave) -> None:
         """Wrap the slave's fmi2EnterInitializationMode and fmi2Terminate callbacks to record them."""
@@ -573,6 +638,11 @@ class Wiring:
         str or None
         """
         values, specs = self.values, self.specs
+        try:  # the sum of finite floats is finite unless it overflows; a non-finite one is not
+            if math.isfinite(sum(map(values.__getitem__, input_indices))):
+                return None
+        except TypeError:
+            pass
         for i in input_indices:
             v = values[i]
             if not finite(v):

@@ -9,6 +9,7 @@ structure) is fixed when the FMU is built.
 import dataclasses
 import functools
 import math
+import operator
 
 from pythonfmu import Fmi2Slave
 
@@ -476,11 +477,25 @@ def step_law(ctl: "law.MRControllerLaw", inputs, step_s: float) -> float:
     float
         The voltage [V].
     """
-    lay = input_layout(ctl.n_stories)
-    return ctl.step([inputs[i] for i in lay["displacement"]], [inputs[i] for i in lay["velocity"]],
-                    inputs[lay["ground_acceleration"]], inputs[lay["damper_force"]],
-                    [inputs[i] for i in lay["absolute_acceleration"]], step_s,
-                    [inputs[i] for i in lay["other_damper_force"]])
+    pick = _input_pickers(ctl.n_stories)
+    return ctl.step(pick[0](inputs), pick[1](inputs), inputs[pick[4]], inputs[pick[5]], pick[2](inputs), step_s,
+                    pick[3](inputs))
+
+
+@functools.lru_cache(maxsize=None)
+def _input_pickers(n_stories: int) -> tuple:
+    """``(displacement, velocity, absolute_acceleration, other_damper_force)`` pickers, each
+    ``f(inputs) -> list`` (operator.itemgetter, one C call), then the ground acceleration's and
+    the damper force's positions (:func:`input_layout`)."""
+    lay = input_layout(n_stories)
+
+    def picker(positions):
+        get = operator.itemgetter(*positions)
+        return (lambda seq: [get(seq)]) if len(positions) == 1 else (lambda seq: list(get(seq)))
+
+    return (tuple(picker(lay[key]) for key in ("displacement", "velocity", "absolute_acceleration",
+                                                "other_damper_force"))
+            + (lay["ground_acceleration"], lay["damper_force"]))
 
 
 def output_names(n_stories: int) -> list:
@@ -626,6 +641,8 @@ class MRController(Fmi2Slave):
         w = self.w
         self._in = w.indices(input_names(n))
         self._out = w.indices(output_names(n))
+        contiguous = self._out == list(range(self._out[0], self._out[0] + len(self._out)))
+        self._out_slice = slice(self._out[0], self._out[0] + len(self._out)) if contiguous else None
         self._sat = w.index["sensor_saturation_count"]
         self.law = None
         self._checked_h = None
@@ -667,8 +684,11 @@ class MRController(Fmi2Slave):
             w.latch(f"step at t = {current_time!r} s: the control law produced a non-finite value; "
                     "reset the instance")
             return False
-        for j, x in zip(self._out, outs):
-            v[j] = x
+        if self._out_slice is not None:
+            v[self._out_slice] = outs
+        else:
+            for j, x in zip(self._out, outs):
+                v[j] = x
         v[self._sat] = ctl.saturation_count
         return True
 

@@ -34,8 +34,10 @@ the clipped-optimal strategy uses one small numpy mat-vec. This module never imp
 """
 from __future__ import annotations
 
-import math
 import dataclasses
+import functools
+import math
+import operator
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
@@ -152,6 +154,13 @@ def structure_theta(structure, story: int = 1) -> tuple:
     m, c, k = building_matrices(structure)
     j = int(story) - 1
     return tuple(float(v) for v in k[j]) + tuple(float(v) for v in c[j]) + (float(m[j, j]),)
+
+
+def _within(values, rng: float) -> bool:
+    """True when every entry is finite and in ``[-rng, rng]`` (one pass each in C: min, max and
+    the sum, which is finite for finite entries unless it overflows, a case left to the
+    per-entry checks like any other False)."""
+    return -rng <= min(values) and max(values) <= rng and math.isfinite(sum(values))
 
 
 def _tuple_matrix(a) -> tuple:
@@ -1885,12 +1894,14 @@ class MRControllerLaw:
             raise _fail("velocity_m_per_s", velocity_m_per_s, "m/s", f"must have n_stories = {n} entries")
         x = list(displacement_m)
         v = list(velocity_m_per_s)
-        for i in range(n):
-            if not -xr <= x[i] <= xr:
-                x[i] = self._meas(f"displacement_m[{i}]", x[i], xr, "m")
-        for i in range(n):
-            if not -vr <= v[i] <= vr:
-                v[i] = self._meas(f"velocity_m_per_s[{i}]", v[i], vr, "m/s")
+        if not _within(x, xr):  # else every entry is finite and in range: nothing to do
+            for i in range(n):
+                if not -xr <= x[i] <= xr:
+                    x[i] = self._meas(f"displacement_m[{i}]", x[i], xr, "m")
+        if not _within(v, vr):
+            for i in range(n):
+                if not -vr <= v[i] <= vr:
+                    v[i] = self._meas(f"velocity_m_per_s[{i}]", v[i], vr, "m/s")
         ar = self._ar
         if not -ar <= xg <= ar:
             xg = self._meas("ground_accel_m_per_s2", xg, ar, "m/s^2")
@@ -1904,9 +1915,10 @@ class MRControllerLaw:
                 raise _fail("other_damper_force_N", other_damper_force_N, "N",
                             f"must have n_stories = {n} entries")
             fo = list(other_damper_force_N)
-            for i in range(n):
-                if not -fr <= fo[i] <= fr:
-                    fo[i] = self._meas(f"other_damper_force_N[{i}]", fo[i], fr, "N")
+            if not _within(fo, fr):
+                for i in range(n):
+                    if not -fr <= fo[i] <= fr:
+                        fo[i] = self._meas(f"other_damper_force_N[{i}]", fo[i], fr, "N")
         strategy = self._strategy
         if len(abs_accel_m_per_s2) != n:
             raise _fail("abs_accel_m_per_s2", abs_accel_m_per_s2, "m/s^2",
@@ -1917,7 +1929,7 @@ class MRControllerLaw:
                 a = acc[i]
                 if not -ar <= a <= ar:
                     acc[i] = self._meas(f"abs_accel_m_per_s2[{i}]", a, ar, "m/s^2")
-        else:
+        elif not _within(abs_accel_m_per_s2, ar):
             for i in range(n):
                 a = abs_accel_m_per_s2[i]
                 if not -ar <= a <= ar:  # checked (and counted) though unused here
@@ -1945,24 +1957,20 @@ class MRControllerLaw:
         ph5 = self._a_ref * q - self._w2 * xj
         ths = self._ths
         if strategy == STRATEGY_ADAPTIVE:
-            # phi_S = (x_1..x_N, x_1'..x_N', 2 zeta w q - w^2 x_j), summed left to right
-            acc_s = ths[0] * x[0]
-            for i in range(1, n):
-                acc_s += ths[i] * x[i]
-            for i in range(n):
-                acc_s += ths[n + i] * v[i]
-            acc_s += ths[2 * n] * ph5
+            # phi_S = (x_1..x_N, x_1'..x_N', 2 zeta w q - w^2 x_j); theta_S . phi_S summed left to
+            # right, each product rounded, then added in order (functools.reduce: the loop
+            # acc = p_1; acc += p_2; ... in C)
+            phi_s = x + v
+            phi_s.append(ph5)
+            acc_s = functools.reduce(operator.add, map(operator.mul, ths, phi_s))
             f_next = fo[j + 1] if j + 1 < n else 0.0
             fc = self._kappa * xi - acc_s + f_next
             volt, _ = inverse_voltage(fc, z, xd, th, self._s1, L_eps, self._delta, self._vmax)
-            # adaptation eq 13 (explicit Euler) + projection
+            # adaptation eq 13 (explicit Euler) + projection: t_i = theta_i - (h xi P_i) phi_i
             c = h * xi
-            P = self._P
-            lo, hi = self._slo, self._shi
-            for i in range(2 * n + 1):
-                phi = x[i] if i < n else (v[i - n] if i < 2 * n else ph5)
-                t = ths[i] - c * P[i] * phi
-                ths[i] = lo[i] if t < lo[i] else (hi[i] if t > hi[i] else t)
+            ths[:] = [lo if t < lo else (hi if t > hi else t)
+                      for t, lo, hi in zip([t - c * p * f for t, p, f in zip(ths, self._P, phi_s)],
+                                           self._slo, self._shi)]
         elif strategy in KALMAN_STRATEGIES:
             w = self._w_vec
             n2 = 2 * n

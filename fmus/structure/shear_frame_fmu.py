@@ -7,6 +7,7 @@ from ``resources/build_options.json``.
 """
 
 import functools
+import math
 
 from pythonfmu import Fmi2Slave
 
@@ -131,38 +132,29 @@ class ShearFrame(Fmi2Slave):
         self.n_stories = int(options.get("n_stories", 3))
         n = self.n_stories
         self.table = variable_table(n)
-        self._out = [0.0] * (5 * n)  # [x, x', xa'', drift, drift velocity], sfm.output_names order
         self.frame = None
-        outputs = {}
-        for spec in self.table:
-            if spec.causality == "output":
-                outputs[spec.name] = self._output_getter(len(outputs))
-        self._out_names = list(outputs)
-        self.w = fmi.Wiring(self, self.table, getters=outputs)
+        # [x, x', xa'', drift, drift velocity] (sfm.output_names order): computed by _refresh into
+        # the values, read in one batch
+        self._out_names = [spec.name for spec in self.table if spec.causality == "output"]
+        self.w = fmi.Wiring(self, self.table, refresh=self._refresh, refreshed=self._out_names)
         w = self.w
         self._in = w.indices(["ground_acceleration"] + [f"damper_force[{j}]" for j in range(1, n + 1)])
         self._par = [w.indices(matrix_parameter_names(base, n)) for base, _, _, _ in MATRIX_PARAMETERS]
+        first = w.index[self._out_names[0]]
+        assert w.indices(self._out_names) == list(range(first, first + 5 * n))  # the table lists them together
+        self._out = slice(first, first + 5 * n)
 
     # -- outputs: computed from the state and the damper force currently set ------------------
-    def _output_getter(self, j):
-        out = self._out
-
-        def get():
-            if self.w.inputs_changed:
-                self._refresh()
-            return out[j]
-
-        return get
-
     def _refresh(self):
         w = self.w
         v = w.values
         forces = [v[i] for i in self._in[1:]]
-        if self.frame is not None and all(fmi.finite(f) for f in forces):
+        # a finite sum: every term finite (one pass in C); otherwise the terms are looked at
+        if self.frame is not None and (math.isfinite(sum(forces)) or all(fmi.finite(f) for f in forces)):
             out = self.frame.outputs(forces)
-            bad = next((j for j, y in enumerate(out) if not fmi.finite(y)), None)
+            bad = None if math.isfinite(sum(out)) else next((j for j, y in enumerate(out) if not fmi.finite(y)), None)
             if bad is None:
-                self._out[:] = out
+                v[self._out] = out
             else:  # the next step with these forces is refused (ShearFrame.step)
                 given = ", ".join(f"damper_force[{j}] = {f!r} N" for j, f in enumerate(forces, start=1) if f != 0.0)
                 w.log_error(f"{given or 'damper forces 0'}: {self._out_names[bad]} = {out[bad]!r} at the current "

@@ -999,13 +999,14 @@ class ShearFrame:
         if len(values) != self._n:
             raise ValueError(f"len(damper_forces) = {len(values)}: must be n_stories = {self._n} (one force per "
                              "story, 0 where there is no damper)")
-        m = 1
-        for j, value in enumerate(values):
-            if not math.isfinite(value):
-                raise ValueError(f"damper_force[{j + 1}] = {value!r} N: must be finite")
-            if value != 0.0:
-                m = j + 1
+        if not math.isfinite(sum(values)):  # finite entries have a finite sum unless it overflows
+            for j, value in enumerate(values):
+                if not math.isfinite(value):
+                    raise ValueError(f"damper_force[{j + 1}] = {value!r} N: must be finite")
         f[:] = values
+        m = self._n
+        while m > 1 and values[m - 1] == 0.0:
+            m -= 1
         return m
 
     def step(self, ground_accel_m_per_s2, damper_forces_N, dt_s) -> None:
