@@ -93,6 +93,42 @@ def release_pythonfmu_state(dll) -> None:
     fn()
 
 
+_MODEL_DESCRIPTIONS: dict = {}
+
+
+def model_description(path):
+    """fmpy's ``read_model_description`` of an FMU (a ``.fmu`` file or an extracted folder),
+    read once per file version: cached by the resolved path, modification time and size of the
+    file (of its ``modelDescription.xml`` for a folder), at most 32 entries. The instances of one
+    FMU share the object (nothing here changes it).
+
+    Parameters
+    ----------
+    path : str or Path
+        The FMU.
+
+    Returns
+    -------
+    fmpy.model_description.ModelDescription
+    """
+    from fmpy import read_model_description
+
+    path = Path(path)
+    source = path / "modelDescription.xml" if path.is_dir() else path
+    try:
+        st = source.stat()
+    except OSError:  # fmpy says what is wrong with it
+        return read_model_description(str(path))
+    key = (str(source.resolve()), st.st_mtime_ns, st.st_size)
+    md = _MODEL_DESCRIPTIONS.get(key)
+    if md is None:
+        md = read_model_description(str(path))
+        if len(_MODEL_DESCRIPTIONS) >= 32:
+            del _MODEL_DESCRIPTIONS[next(iter(_MODEL_DESCRIPTIONS))]
+        _MODEL_DESCRIPTIONS[key] = md
+    return md
+
+
 class FmuInstance:
     """One instance of a co-simulation FMU, loaded with fmpy.
 
@@ -119,7 +155,7 @@ class FmuInstance:
     def __init__(self, fmu_path, instance_name: str, logging_on: bool = True, unzip_dir=None):
         # fmpy here, not at import: the master imports this module for FmuCallError, and a run
         # of the compiled or direct backend loads no FMU.
-        from fmpy import calloc, extract, free, read_model_description
+        from fmpy import calloc, extract, free
         from fmpy.fmi2 import (
             FMU2Slave,
             fmi2CallbackAllocateMemoryTYPE,
@@ -130,7 +166,7 @@ class FmuInstance:
 
         self.path = Path(fmu_path)
         self.name = instance_name
-        self.model_description = read_model_description(str(self.path))
+        self.model_description = model_description(self.path)
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self._own_unzip = unzip_dir is None and not self.path.is_dir()
         if self.path.is_dir():

@@ -632,6 +632,36 @@ def test_lqr_and_kalman_gains_against_hamiltonian_method():
     assert np.all(np.linalg.eigvals(d.A - d.L_kf @ d.Cy).real < 0)
 
 
+@pytest.mark.parametrize("strategy", [cl.STRATEGY_CLIPPED_OPTIMAL, cl.STRATEGY_LYAPUNOV])
+def test_design_cache_gives_the_uncached_design(monkeypatch, strategy):
+    # The design cache of the law module: two laws of one configuration share one design and
+    # one sampled gain, equal bit for bit to a design made directly (design_lqg, lyapunov_matrix,
+    # discretize_kalman); another weight is another design; the cache stays within its bound.
+    monkeypatch.setattr(cl, "_DESIGN_CACHE", {})
+    cfg = cl.ControllerConfig(**cl.HAND_TUNED_DEFAULTS, strategy=strategy)
+    a, b = cl.MRControllerLaw(cfg, 3), cl.MRControllerLaw(cfg, 3)
+    assert a._lqg is b._lqg
+    Ga = a.kalman_gain_matrix(H)
+    assert b.kalman_gain_matrix(H) is Ga
+    d = cl.design_lqg(cfg.nominal_structure(), cfg.lqg_accel_weight_s4_per_m2, cfg.lqg_force_weight_per_N2,
+                      cfg.lqg_ground_accel_intensity_m2_per_s3, cfg.lqg_accel_noise_intensity_m2_per_s3,
+                      cfg.lqg_disp_noise_intensity_m2_s, regulated_floor=cfg.lqg_regulated_floor,
+                      stories=cfg.damper_stories)
+    if strategy == cl.STRATEGY_LYAPUNOV:
+        d = dataclasses.replace(d, K=d.Bu.T @ cl.lyapunov_matrix(cfg.nominal_structure(),
+                                                                 cfg.lyapunov_displacement_weight))
+    assert a._lqg.K.tobytes() == d.K.tobytes()
+    assert Ga.tobytes() == cl.discretize_kalman(d, H, 0)["G"].tobytes()
+    with pytest.raises(ValueError):
+        Ga[0, 0] = 0.0  # shared: read-only
+    other = cl.MRControllerLaw(dataclasses.replace(cfg, lqg_accel_noise_intensity_m2_per_s3=2.0 * cfg.lqg_accel_noise_intensity_m2_per_s3), 3)
+    assert other._lqg is not a._lqg and not np.array_equal(other.kalman_gain_matrix(H), Ga)
+    monkeypatch.setattr(cl, "DESIGN_CACHE_SIZE", 3)
+    for k in range(4):
+        cl.MRControllerLaw(dataclasses.replace(cfg, lqg_force_weight_per_N2=(3.0 + k) * cfg.lqg_force_weight_per_N2), 3)
+    assert len(cl._DESIGN_CACHE) <= 3
+
+
 def test_discrete_kalman_gain_tends_to_continuous():
     # The sampled filter's measurement gain over h tends to the continuous gain L_kf as h -> 0
     # with a first-order error: halving h (10 -> 5 us) roughly halves the difference (ratio in

@@ -1562,6 +1562,53 @@ def discretize_kalman(design: LQGDesign, dt_s: float, row: int = 0) -> dict:
 DESIGN_STEP_RTOL = 1e-9
 
 
+#: Bound of the design cache (:func:`_cached_design`): designs and sampled gains kept.
+DESIGN_CACHE_SIZE = 64
+_DESIGN_CACHE: dict = {}
+
+
+def _remember(key, value) -> None:
+    while _DESIGN_CACHE and len(_DESIGN_CACHE) >= DESIGN_CACHE_SIZE:
+        del _DESIGN_CACHE[next(iter(_DESIGN_CACHE))]
+    _DESIGN_CACHE[key] = value
+
+
+def _cached_design(cfg: "ControllerConfig", strategy: int, stories: tuple) -> tuple:
+    """``(key, design)``: the clipped-optimal (or Lyapunov) :class:`LQGDesign` of ``cfg`` for the
+    damper ``stories``, made once per distinct input and shared (its arrays read-only).
+
+    The key holds every input of the design, exactly: the strategy, the bytes of the nominal
+    M, C, K, the LQG weights and intensities (and the Lyapunov weight), the regulated floor
+    and the stories; the same inputs give the identical arrays. The sampled gains of
+    :meth:`MRControllerLaw.kalman_gain_matrix` are cached under ``(key, dt, row)``. At most
+    :data:`DESIGN_CACHE_SIZE` entries, the oldest dropped first (a design study that visits
+    many designs recomputes, it never grows the memory).
+    """
+    ns = cfg.nominal_structure()
+    lyapunov = strategy == STRATEGY_LYAPUNOV
+    key = ("design", lyapunov, tuple(a.tobytes() for a in ns), tuple(a.shape for a in ns),
+           float(cfg.lqg_accel_weight_s4_per_m2), float(cfg.lqg_force_weight_per_N2),
+           float(cfg.lqg_ground_accel_intensity_m2_per_s3), float(cfg.lqg_accel_noise_intensity_m2_per_s3),
+           float(cfg.lqg_disp_noise_intensity_m2_s), int(cfg.lqg_regulated_floor), tuple(stories),
+           float(cfg.lyapunov_displacement_weight) if lyapunov else None)
+    design = _DESIGN_CACHE.get(key)
+    if design is None:
+        design = design_lqg(ns, cfg.lqg_accel_weight_s4_per_m2, cfg.lqg_force_weight_per_N2,
+                            cfg.lqg_ground_accel_intensity_m2_per_s3, cfg.lqg_accel_noise_intensity_m2_per_s3,
+                            cfg.lqg_disp_noise_intensity_m2_s, regulated_floor=cfg.lqg_regulated_floor,
+                            stories=stories)
+        if lyapunov:
+            # the same sampled Kalman filter; the first row of G gives -B^T P s_hat_k|k
+            P = lyapunov_matrix(ns, cfg.lyapunov_displacement_weight)
+            design = dataclasses.replace(design, K=design.Bu.T @ P)
+        for field in dataclasses.fields(design):
+            value = getattr(design, field.name)
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+        _remember(key, design)
+    return key, design
+
+
 def same_design_step(designed_s: Optional[float], dt_s: float) -> bool:
     """True if a gain designed for ``designed_s`` serves the step ``dt_s`` (:data:`DESIGN_STEP_RTOL`).
 
@@ -1657,17 +1704,7 @@ class MRControllerLaw:
         self._lqg = None
         self._kf_cache: dict = {}
         if self._strategy in KALMAN_STRATEGIES:
-            ns = cfg.nominal_structure()
-            self._lqg = design_lqg(ns, cfg.lqg_accel_weight_s4_per_m2,
-                                   cfg.lqg_force_weight_per_N2,
-                                   cfg.lqg_ground_accel_intensity_m2_per_s3,
-                                   cfg.lqg_accel_noise_intensity_m2_per_s3,
-                                   cfg.lqg_disp_noise_intensity_m2_s,
-                                   regulated_floor=cfg.lqg_regulated_floor, stories=self._stories)
-            if self._strategy == STRATEGY_LYAPUNOV:
-                # the same sampled Kalman filter; the first row of G gives -B^T P s_hat_k|k
-                P = lyapunov_matrix(ns, cfg.lyapunov_displacement_weight)
-                self._lqg = dataclasses.replace(self._lqg, K=self._lqg.Bu.T @ P)
+            self._design_key, self._lqg = _cached_design(cfg, self._strategy, self._stories)
             nd = len(self._stories)
             self._w_vec = np.zeros(3 * n + 2 * nd)
             self._out_vec = np.zeros(2 * n + 1)
@@ -1816,7 +1853,12 @@ class MRControllerLaw:
             return None
         G = self._kf_cache.get(dt_s)
         if G is None:
-            G = discretize_kalman(self._lqg, dt_s, self._own)["G"]
+            key = (self._design_key, float(dt_s), self._own)
+            G = _DESIGN_CACHE.get(key)
+            if G is None:
+                G = discretize_kalman(self._lqg, dt_s, self._own)["G"]
+                G.flags.writeable = False
+                _remember(key, G)
             self._kf_cache[dt_s] = G
         return G
 

@@ -22,9 +22,9 @@ class FmuBackend(Backend):
     def default_stories(self, sim) -> int:
         if "ShearFrame" not in sim.fmu_paths:
             return 3
-        from fmpy import read_model_description
+        from ...fmi_host import model_description
 
-        md = read_model_description(str(sim.fmu_paths["ShearFrame"]))
+        md = model_description(sim.fmu_paths["ShearFrame"])
         return sum(1 for v in md.modelVariables
                    if v.causality == "output" and v.name.startswith("displacement["))
 
