@@ -21,6 +21,7 @@ Medians over the repeats (the machines are shared and noisy).
 
 import argparse
 import contextlib
+import os
 import statistics
 import sys
 import time
@@ -46,6 +47,10 @@ def main():
     ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds per run")
     ap.add_argument("--scenario", default="asce20", help="the tall building's scenario")
     args = ap.parse_args()
+    load = os.getloadavg() if hasattr(os, "getloadavg") else None
+    if load is not None:
+        print(f"load average (1, 5, 15 min) at the start: {load[0]:.1f}, {load[1]:.1f}, {load[2]:.1f} on "
+              f"{os.cpu_count()} cores (other work on the machine slows every figure)")
     adaptive = {"strategy": "adaptive"}  # the shipped asce20 runs passive: time the adaptive controllers in both
     systems = {"default": sc.load("default").replace(controller=adaptive),
                args.scenario: sc.load(args.scenario).replace(controller=adaptive)}
@@ -71,6 +76,9 @@ def main():
         print(f"{name:<12}{s.structure.stories:>7}{len(s.damper.stories):>8}{b:>10}{durations[name]:>15.2f}"
               f"{m:>10.3f}{durations[name] / m:>10.1f}")
     print("targets: the 20-floor building with four dampers at RTF >= 100 (compiled) and >= 2 (fmu)")
+    if load is not None:
+        end = os.getloadavg()
+        print(f"load average at the end: {end[0]:.1f}, {end[1]:.1f}, {end[2]:.1f}")
 
 
 if __name__ == "__main__":
