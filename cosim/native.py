@@ -395,11 +395,17 @@ def write_sources(dest: Path, n_stories: int) -> list[Path]:
 
 
 def compile_shared_library(sources_dir: Path, out: Path, compiler: Optional[str] = None,
-                           extra_flags: Sequence[str] = (), warnings_as_errors: bool = False) -> Path:
-    """Compile the FMU's sources into one shared library ``out``; raise RuntimeError with the
-    compiler's messages if it fails (or, with ``warnings_as_errors``, if it warns: the sources
-    are warning-free with gcc 12 at -Wall -Wextra -pedantic, tested; another compiler's
-    warnings are passed on as a Python warning).
+                           extra_flags: Sequence[str] = (), warnings_as_errors: bool = False,
+                           sources: Sequence[str] = SOURCE_FILES, hidden: bool = True,
+                           what: Optional[str] = None) -> Path:
+    """Compile C sources of ``sources_dir`` into one shared library ``out`` with :data:`CFLAGS`;
+    raise RuntimeError with the compiler's messages if it fails (or, with
+    ``warnings_as_errors``, if it warns: the sources are warning-free with gcc 12 at -Wall
+    -Wextra -pedantic, tested; another compiler's warnings are passed on as a Python warning).
+
+    The one compiler call of the project: the FMU's library (the defaults) and the compiled
+    backend's closed loop (``cosim/master/backends/compiled.py``: its own sources, every
+    function visible).
 
     Parameters
     ----------
@@ -413,6 +419,13 @@ def compile_shared_library(sources_dir: Path, out: Path, compiler: Optional[str]
         Flags after :data:`CFLAGS`.
     warnings_as_errors : bool
         Add ``-Werror``.
+    sources : sequence of str
+        The files of ``sources_dir`` to compile (default: the FMU's, :data:`SOURCE_FILES`).
+    hidden : bool
+        Compile with ``-fvisibility=hidden`` (the FMU exports only its FMI functions); False:
+        every function visible.
+    what : str, optional
+        What is compiled, in messages (default: the library's file name).
 
     Returns
     -------
@@ -423,24 +436,24 @@ def compile_shared_library(sources_dir: Path, out: Path, compiler: Optional[str]
     if cc is None:
         raise RuntimeError("no C compiler found (set CC or install gcc): MRControllerNative.fmu "
                            "is compiled from C")
+    what = what or out.name
     out.parent.mkdir(parents=True, exist_ok=True)
-    windows = "mingw" in Path(cc).name
-    cmd = [cc, *CFLAGS, *(() if windows else ("-fPIC", "-fvisibility=hidden")), "-shared",
-           "-I", str(sources_dir), *extra_flags, *[str(sources_dir / f) for f in SOURCE_FILES],
-           "-o", str(out)]
+    windows = "mingw" in Path(cc).name or os.name == "nt"
+    cmd = [cc, *CFLAGS, *(() if windows else ("-fPIC",)), *(("-fvisibility=hidden",) if hidden and not windows else ()),
+           "-shared", "-I", str(sources_dir), *extra_flags, *[str(sources_dir / f) for f in sources], "-o", str(out)]
     if not windows:
         cmd.append("-lm")
-    else:
+    elif "mingw" in Path(cc).name:
         cmd += ["-static-libgcc"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise RuntimeError(f"compiling {out.name} failed ({' '.join(cmd)}):\n{proc.stderr}")
+        raise RuntimeError(f"compiling {what} failed ({' '.join(cmd)}):\n{proc.stderr}")
     if proc.stderr.strip():
         if warnings_as_errors:
-            raise RuntimeError(f"compiling {out.name} gave warnings:\n{proc.stderr}")
+            raise RuntimeError(f"compiling {what} gave warnings:\n{proc.stderr}")
         import warnings
 
-        warnings.warn(f"compiling {out.name}: {proc.stderr.strip()}", stacklevel=2)
+        warnings.warn(f"compiling {what}: {proc.stderr.strip()}", stacklevel=3)
     return out
 
 

@@ -48,7 +48,6 @@ import functools
 import hashlib
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 import threading
@@ -178,16 +177,8 @@ def _compile(n_stories: int, dest: Path) -> None:
         for name in LOOP_SOURCES + LOOP_HEADERS:
             shutil.copy2(CSRC / name, src / name)
         built = src / ("mrc_loop" + _suffix())
-        cmd = [cc, *native.CFLAGS, "-shared", "-I", str(src),
-               *(() if os.name == "nt" else ("-fPIC",)),
-               *[str(src / f) for f in LOOP_SOURCES + LAW_SOURCES], "-o", str(built)]
-        if os.name != "nt":
-            cmd.append("-lm")
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"compiling the closed loop failed ({' '.join(cmd)}):\n{proc.stderr}")
-        if proc.stderr.strip():
-            warnings.warn(f"compiling the closed loop: {proc.stderr.strip()}", stacklevel=3)
+        native.compile_shared_library(src, built, cc, sources=LOOP_SOURCES + LAW_SOURCES, hidden=False,
+                                      what="the closed loop")
         dest.parent.mkdir(parents=True, exist_ok=True)
         part = dest.with_name(f"{dest.name}.{os.getpid()}.{threading.get_ident()}.part")
         shutil.copy2(built, part)
