@@ -38,7 +38,7 @@ from fmus.controller import mr_controller_laws as law
 MODEL_IDENTIFIER = "MRControllerNative"
 NATIVE_DIR = Path(fmus.__file__).resolve().parent / "controller_native"
 SOURCE_FILES = ("fmi2_mrcontroller.c", "mrc_law.c", "mrc_lqg.c")
-HEADER_FILES = ("mrc_law.h", "mrc_lqg.h")
+HEADER_FILES = ("mrc_law.h", "mrc_lqg.h", "mrc_damper.h")
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 #: Flags of the shipped binaries. -ffp-contract=off: no fused multiply-add, so that every
 #: operation rounds as in the Python build (IEEE double, one rounding per operation).

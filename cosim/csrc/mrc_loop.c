@@ -3,6 +3,7 @@
  * -ffp-contract=off: no fused multiply-add), so that every double is rounded as in the direct
  * backend. */
 #include "mrc_loop.h"
+#include "mrc_damper.h"
 #include "mrc_model.h"
 
 #include <math.h>
@@ -40,7 +41,7 @@ size_t mrc_run_size(void) { return sizeof(mrc_run); }
 typedef struct {
     int model;
     const double *p;
-    double vmax, zmax, zbound;
+    double vmax, zbound;
     int linear_hold;
     double z, y, u;          /* LuGre: z, 0, the clipped voltage; Bouc-Wen: z, y, u */
     double clip_count;
@@ -77,12 +78,7 @@ static void lugre_step(damper_t *d, double xd, double v, double h) {
         d->clip_count += 1.0;
     }
     d->u = v;
-    if (xd != 0.0) {
-        double a0 = p[5];
-        double z = d->z;
-        double zs = xd > 0.0 ? d->zmax : -d->zmax;
-        d->z = z + (zs - z) * -expm1(-a0 * fabs(xd) * h);
-    }
+    d->z = mrc_lugre_z_step(d->z, xd, p[5], h);
 }
 
 /* SpencerBoucWenDamper.step: 0, or MRC_ERR_TOO_FAST with *nsub_out the sub-steps needed.
@@ -624,7 +620,6 @@ int mrc_run_one(mrc_run *r) {
         D->d.model = spec->damper_model;
         D->d.p = spec->damper_p;
         D->d.vmax = spec->damper_vmax;
-        D->d.zmax = 1.0 / spec->damper_p[5];
         D->d.zbound = spec->bw_zbound;
         D->d.linear_hold = spec->bw_linear_hold;
         D->v = spec->voltage.kind == MRC_SRC_CONST ? spec->voltage.value : 0.0;
@@ -659,7 +654,6 @@ long mrc_damper_series(int model, const double *p, double vmax, double zbound, i
     d.model = model;
     d.p = p;
     d.vmax = vmax;
-    d.zmax = 1.0 / p[5];
     d.zbound = zbound;
     d.linear_hold = linear_hold;
     *err_kind = MRC_ERR_NONE;

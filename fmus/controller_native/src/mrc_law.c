@@ -2,6 +2,7 @@
  * See mrc_law.h. Each function names the Python function it ports; the derivations are in
  * fmus/controller/README.md. Expressions keep the Python evaluation order on purpose. */
 #include "mrc_law.h"
+#include "mrc_damper.h"
 #include "mrc_lqg.h"
 
 #include <math.h>
@@ -89,13 +90,6 @@ static void theta_from_physical(const double p[5], double s1, double out[5]) {
     out[4] = p[4];
 }
 
-/* mr_damper_models.lugre_z_step */
-static double lugre_z_step(double z, double xd, double a0, double dt) {
-    double zs;
-    if (xd == 0.0) return z;
-    zs = copysign(1.0 / a0, xd);
-    return z + (zs - z) * -expm1(-a0 * fabs(xd) * dt);
-}
 
 /* balanced_coordinate_scale(LuGreParams(sa, s0, s1, s2, sb, a0), v_max, DESIGN_STEP_S) */
 static void balanced_scale(const double phys[5], double s1, double v_max, double S[5]) {
@@ -120,7 +114,7 @@ static void balanced_scale(const double phys[5], double s1, double v_max, double
             ph[4] = xd * v;
             for (i = 0; i < 5; i++) acc[i] += ph[i] * ph[i];
         }
-        z = lugre_z_step(z, xd, a0, dt);
+        z = mrc_lugre_z_step(z, xd, a0, dt);
     }
     for (i = 0; i < 5; i++) rms[i] = sqrt(acc[i] / (double)n);
     sum = 0.0;
