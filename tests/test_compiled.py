@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from cosim import experiments, metrics, native
-from cosim.master.backends import compiled
+from cosim.master.backends import compiled, compiled_library
 from cosim import scenario as sc
 from cosim.fmi_host import FmuCallError
 from cosim.master import CoSimulation
@@ -231,7 +231,7 @@ def test_recorded_parameters_and_fixed_voltage_match_direct():
 def test_without_a_compiler_it_says_so_once_and_runs_direct(monkeypatch, tmp_path):
     monkeypatch.setenv("MR_COSIM_CACHE", str(tmp_path))  # no library cached there
     monkeypatch.setattr(native, "c_compiler", lambda: None)
-    monkeypatch.setattr(compiled, "_LIBS", {})
+    monkeypatch.setattr(compiled_library, "_LIBS", {})
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sim = CoSimulation({"structure": "ShearFrame"}, backend="compiled")

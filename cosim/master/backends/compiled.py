@@ -25,15 +25,14 @@ load time and checked bit for bit against ``numpy.dot`` on random matrices; wher
 fails or numpy has no such BLAS, plain C loops are used and the products can differ from
 numpy's in the last bit (:func:`blas_source` says which).
 
-The library is compiled on first use with the machine's C compiler (``$CC``, else cc or gcc;
-the flags of ``MRControllerNative.fmu``) into a cache folder (``$MR_COSIM_CACHE``, else
-``$XDG_CACHE_HOME/mr-cosim``, else ``~/.cache/mr-cosim``), one library per number of stories,
-named by a hash of its sources: a change of the sources compiles anew. Without a C compiler
-:func:`available` is False and the master falls back to the direct backend with one warning.
-
-Damper-only entry point: :func:`damper_series` simulates one MRDamper over a sampled record (at each
-sample's own step) in one C call, for the least-squares fits of ``mr-cosim identify``
-(:mod:`cosim.identify`).
+The modules of the backend, one job each: this one checks a system, lays it out for the C loop,
+runs it and reads its errors; :mod:`.compiled_library` builds, caches and loads the library
+(compiled on first use; without a C compiler :func:`available` is False and the master falls
+back to the direct backend with one warning) and holds its binary interface;
+:mod:`.compiled_blas` finds and checks numpy's BLAS; :mod:`.compiled_series` is the damper-only
+entry point, :func:`damper_series`, one MRDamper over a sampled record (at each sample's own
+step) in one C call, for the least-squares fits of ``mr-cosim identify`` (:mod:`cosim.identify`).
+Their public functions are also names of this module.
 
 Batch entry point: :func:`run_batch` runs many prepared systems in one C call (one process, no
 Python per step or between runs); ctypes releases the GIL for it, so threads may run batches
@@ -44,16 +43,9 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
-import functools
-import hashlib
-import os
-import shutil
-import sys
-import tempfile
 import threading
 import time as _time
 import warnings
-from pathlib import Path
 from typing import Callable, Optional, Sequence
 
 import numpy as np
@@ -61,6 +53,12 @@ import numpy as np
 from ...fmi_host import FmuCallError
 from ..failure import FiniteCheckedSink, RunError, run_error, start_sink
 from ..grid import count_steps
+from .compiled_blas import blas_source, gemv_address
+from .compiled_library import (BOUC_WEN, DAMPER_OUTPUTS, ERR_FLUSH, ERR_INPUT, ERR_OUTPUT, ERR_STATE,
+                               ERR_STEP, ERR_TOO_FAST, FLUSH, LUGRE, SRC_CONST, SRC_FORCE, SRC_GROUND,
+                               SRC_OUTPUT, SRC_VOLTAGE, UNIT_CONTROLLER, UNIT_DAMPER, UNIT_STRUCTURE, Device,
+                               Run, Source, available, cache_dir, library, library_path, unavailable_reason)
+from .compiled_series import SERIES_STORIES, damper_series
 from .direct import DirectBackend, make_direct_unit
 
 __all__ = [
@@ -76,278 +74,6 @@ __all__ = [
     "run_prepared",
     "run_batch",
 ]
-
-CSRC = Path(__file__).resolve().parents[2] / "csrc"
-LOOP_SOURCES = ("mrc_loop.c",)
-LOOP_HEADERS = ("mrc_loop.h",)
-LAW_SOURCES = ("mrc_law.c", "mrc_lqg.c")
-
-_LUGRE, _BOUC_WEN = 1, 2
-_UNIT_STRUCTURE, _UNIT_DAMPER, _UNIT_CONTROLLER = 1, 2, 3
-_SRC_CONST, _SRC_GROUND, _SRC_OUTPUT, _SRC_FORCE, _SRC_VOLTAGE = 0, 1, 2, 3, 4
-_ERR_INPUT, _ERR_STEP, _ERR_STATE, _ERR_OUTPUT, _ERR_INIT, _ERR_TOO_FAST = 1, 2, 3, 4, 5, 6
-_ERR_FLUSH = 7
-_DAMPER_OUTPUTS = ("force", "z", "y", "filtered_voltage", "voltage_clip_count")
-
-
-class _Source(ctypes.Structure):
-    """ctypes mirror of ``mrc_source`` (mrc_loop.h): where an input's value comes from."""
-
-    _fields_ = [("kind", ctypes.c_int), ("index", ctypes.c_int), ("value", ctypes.c_double)]
-
-
-class _Device(ctypes.Structure):
-    """ctypes mirror of ``mrc_device`` (mrc_loop.h): one damper and its controller."""
-
-    _fields_ = [
-        ("force_column", ctypes.c_int), ("damper_model", ctypes.c_int), ("damper_p", ctypes.c_double * 14),
-        ("damper_vmax", ctypes.c_double), ("bw_zbound", ctypes.c_double), ("bw_linear_hold", ctypes.c_int),
-        ("displacement", _Source), ("velocity", _Source), ("voltage", _Source),
-        ("ctl_real", ctypes.c_void_p), ("ctl_int", ctypes.c_void_p), ("ctl_G", ctypes.c_void_p),
-        ("ctl_G_size", ctypes.c_long), ("ctl_start", ctypes.c_void_p), ("ctl_in", ctypes.c_void_p),
-    ]
-
-
-class _Run(ctypes.Structure):
-    """ctypes mirror of ``mrc_run`` (mrc_loop.h); its size is checked against the library's."""
-
-    _fields_ = [
-        ("n", ctypes.c_int), ("n_dev", ctypes.c_int), ("with_controller", ctypes.c_int),
-        ("jacobi", ctypes.c_int), ("n_steps", ctypes.c_long), ("h", ctypes.c_double),
-        ("abd", ctypes.c_void_p), ("amat", ctypes.c_void_p), ("ground", ctypes.c_void_p),
-        ("fixed_force", ctypes.c_void_p), ("dev", ctypes.c_void_p), ("n_ctl_inputs", ctypes.c_int),
-        ("gemv", ctypes.c_void_p),
-        ("decimation", ctypes.c_long), ("n_rec", ctypes.c_int), ("rec", ctypes.c_void_p),
-        ("out", ctypes.c_void_p),
-        ("rows", ctypes.c_long), ("err_unit", ctypes.c_int), ("err_device", ctypes.c_int),
-        ("err_kind", ctypes.c_int),
-        ("err_index", ctypes.c_int), ("err_time", ctypes.c_double), ("err_value", ctypes.c_double),
-        ("err_value2", ctypes.c_double), ("err_msg", ctypes.c_char * 600),
-        ("chunk_rows", ctypes.c_long), ("flush", ctypes.c_void_p), ("buffered", ctypes.c_long),
-    ]
-
-
-#: ``int flush(long rows)`` of mrc_run (mrc_loop.h): the recording in chunks.
-_FLUSH = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_long)
-
-
-# ---------------------------------------------------------------------------------------------
-# Building and loading the library
-# ---------------------------------------------------------------------------------------------
-def cache_dir() -> Path:
-    """Where the compiled libraries are kept (see the module docstring).
-
-    Returns
-    -------
-    Path
-    """
-    if os.environ.get("MR_COSIM_CACHE"):
-        return Path(os.environ["MR_COSIM_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "mr-cosim"
-
-
-@functools.lru_cache(maxsize=None)  # the sources do not change while a process runs
-def _digest(n_stories: int) -> str:
-    from ... import native
-
-    d = hashlib.sha256()
-    d.update(native.source_digest(n_stories).encode())
-    for name in LOOP_SOURCES + LOOP_HEADERS:
-        d.update(name.encode())
-        d.update((CSRC / name).read_bytes())
-    d.update(" ".join(native.CFLAGS).encode())
-    d.update(sys.platform.encode())
-    return d.hexdigest()[:20]
-
-
-def _suffix() -> str:
-    return ".dll" if os.name == "nt" else (".dylib" if sys.platform == "darwin" else ".so")
-
-
-def _compile(n_stories: int, dest: Path) -> None:
-    from ... import native
-
-    cc = native.c_compiler()
-    if cc is None:
-        raise RuntimeError(unavailable_reason())
-    with tempfile.TemporaryDirectory(prefix="mrcosim_loop_") as tmp:
-        src = Path(tmp)
-        native.write_sources(src, n_stories)  # the law, its headers, the generated mrc_model.h
-        for name in LOOP_SOURCES + LOOP_HEADERS:
-            shutil.copy2(CSRC / name, src / name)
-        built = src / ("mrc_loop" + _suffix())
-        native.compile_shared_library(src, built, cc, sources=LOOP_SOURCES + LAW_SOURCES, hidden=False,
-                                      what="the closed loop")
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        part = dest.with_name(f"{dest.name}.{os.getpid()}.{threading.get_ident()}.part")
-        shutil.copy2(built, part)
-        os.replace(part, dest)  # atomic: a concurrent process sees the old file or the new one
-
-
-def library_path(n_stories: int) -> Path:
-    """The cached library for ``n_stories`` (it may not exist yet).
-
-    Parameters
-    ----------
-    n_stories : int
-        Stories.
-
-    Returns
-    -------
-    Path
-    """
-    return cache_dir() / f"mrc_loop_n{n_stories}_{_digest(n_stories)}{_suffix()}"
-
-
-_LIBS: dict = {}
-_LOCK = threading.Lock()
-
-
-def library(n_stories: int) -> ctypes.CDLL:
-    """The loaded closed-loop library for ``n_stories`` stories, compiled first if needed.
-
-    Raises RuntimeError if it cannot be compiled (no C compiler, a compiler error).
-
-    Parameters
-    ----------
-    n_stories : int
-        Stories.
-
-    Returns
-    -------
-    ctypes.CDLL
-    """
-    from ...build import check_stories
-
-    check_stories(n_stories)
-    with _LOCK:
-        lib = _LIBS.get(n_stories)
-        if lib is not None:
-            return lib
-        path = library_path(n_stories)
-        if not path.is_file():
-            try:
-                _compile(n_stories, path)
-            except OSError:  # an unwritable cache: a private folder for this process
-                path = Path(tempfile.mkdtemp(prefix="mrcosim_cache_")) / path.name
-                _compile(n_stories, path)
-        lib = ctypes.CDLL(str(path))
-        lib.mrc_run_one.argtypes = [ctypes.POINTER(_Run)]
-        lib.mrc_run_one.restype = ctypes.c_int
-        lib.mrc_run_batch.argtypes = [ctypes.POINTER(_Run), ctypes.c_long]
-        lib.mrc_run_batch.restype = ctypes.c_long
-        lib.mrc_run_size.restype = ctypes.c_size_t
-        lib.mrc_matvec.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_void_p,
-                                   ctypes.c_void_p, ctypes.c_void_p]
-        lib.mrc_matvec.restype = None
-        lib.mrc_damper_series.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                                          ctypes.c_int, ctypes.c_long] + [ctypes.c_void_p] * 6 + [
-                                          ctypes.c_int, ctypes.POINTER(ctypes.c_int)]
-        lib.mrc_damper_series.restype = ctypes.c_long
-        if lib.mrc_run_size() != ctypes.sizeof(_Run):  # pragma: no cover - a bug, not a user error
-            raise RuntimeError(f"mrc_run is {lib.mrc_run_size()} bytes in C, {ctypes.sizeof(_Run)} in "
-                               "cosim/master/backends/compiled.py: the two declarations differ")
-        _LIBS[n_stories] = lib
-        return lib
-
-
-def unavailable_reason() -> str:
-    """Why the compiled backend cannot run here (empty when it can).
-
-    Returns
-    -------
-    str
-    """
-    from ... import native
-
-    if native.c_compiler() is None:
-        return "no C compiler found (set CC or install gcc): the compiled backend is built from C"
-    return ""
-
-
-def available(n_stories: int = 3) -> bool:
-    """True if the closed loop for ``n_stories`` is compiled or can be (a C compiler is there).
-
-    Parameters
-    ----------
-    n_stories : int
-        Stories.
-
-    Returns
-    -------
-    bool
-    """
-    if n_stories in _LIBS:
-        return True
-    try:
-        return library_path(n_stories).is_file() or not unavailable_reason()
-    except (OSError, ValueError):
-        return False
-
-
-# ---------------------------------------------------------------------------------------------
-# numpy's BLAS, so that the products round as numpy.dot does
-# ---------------------------------------------------------------------------------------------
-_CBLAS_NAMES = ("scipy_cblas_dgemv64_", "cblas_dgemv64_")
-
-
-def _numpy_blas_candidates() -> list:
-    root = Path(np.__file__).resolve().parent
-    folders = [root.parent / "numpy.libs", root / ".libs", root / ".dylibs"]
-    return [p for f in folders if f.is_dir() for p in sorted(f.iterdir()) if "blas" in p.name.lower()]
-
-
-@functools.lru_cache(maxsize=None)
-def _gemv(n_stories: int) -> tuple:
-    """(address of numpy's cblas_dgemv with 64-bit integers or None, description)."""
-    for path in _numpy_blas_candidates():
-        try:
-            dll = ctypes.CDLL(str(path))
-        except OSError:
-            continue
-        for name in _CBLAS_NAMES:
-            fn = getattr(dll, name, None)
-            if fn is None:
-                continue
-            address = ctypes.cast(fn, ctypes.c_void_p).value
-            if _same_as_numpy(address, n_stories):
-                return address, f"numpy's BLAS ({name} in {path.name}), checked bit for bit against numpy.dot"
-            return None, (f"plain C loops: numpy's {name} did not reproduce numpy.dot bit for bit, so the "
-                          "products may differ from the direct backend's in the last bit")
-    return None, ("plain C loops: no CBLAS with 64-bit integers found beside numpy, so the products may differ "
-                  "from the direct backend's in the last bit")
-
-
-def _same_as_numpy(address: int, n_stories: int) -> bool:
-    lib = library(n_stories)
-    rng = np.random.default_rng(20261218)
-    n = n_stories
-    for m, k in ((2 * n, 2 * n + 2), (2 * n, 3 * n + 1), (n, 2 * n + 2), (n, 3 * n + 1), (1 + 2 * n, 3 * n + 2)):
-        for _ in range(20):
-            a = np.ascontiguousarray(rng.standard_normal((m, k)) * 10.0 ** rng.integers(-6, 6, (m, k)))
-            x = rng.standard_normal(k) * 10.0 ** rng.integers(-6, 6, k)
-            y = np.empty(m)
-            lib.mrc_matvec(address, m, k, a.ctypes.data, x.ctypes.data, y.ctypes.data)
-            if not np.array_equal(y, np.dot(a, x)):
-                return False
-    return True
-
-
-def blas_source(n_stories: int = 3) -> str:
-    """How the closed loop computes its matrix-vector products (see the module docstring).
-
-    Parameters
-    ----------
-    n_stories : int
-        Stories of the library asked.
-
-    Returns
-    -------
-    str
-    """
-    return _gemv(n_stories)[1]
-
 
 # ---------------------------------------------------------------------------------------------
 # The system
@@ -475,7 +201,7 @@ class PreparedRun:
         self.ground = ground
         self.keep: list = []  # arrays the structure points to
         self.slots: tuple = ()  # the damper slots, in the order of the C loop's devices
-        self.struct = _Run()
+        self.struct = Run()
         self.constants: dict = {}  # recorded parameters: column -> value
         self.columns: list = []    # C channel of each recorded column (or -1: a constant)
         self.data: Optional[np.ndarray] = None
@@ -514,14 +240,14 @@ def _channels(n: int, slots: Sequence, with_controller: bool) -> dict:
     for j, name in enumerate(outputs):
         ch[f"structure.{name}"] = 1 + j
     controller = _controller_outputs(n)
-    per_device = len(_DAMPER_OUTPUTS) + len(controller)
+    per_device = len(DAMPER_OUTPUTS) + len(controller)
     for d, slot in enumerate(slots):
         base = 1 + len(outputs) + d * per_device
-        for j, name in enumerate(_DAMPER_OUTPUTS):
+        for j, name in enumerate(DAMPER_OUTPUTS):
             ch[f"{slot.damper}.{name}"] = base + j
         if with_controller:
             for j, name in enumerate(controller):
-                ch[f"{slot.controller}.{name}"] = base + len(_DAMPER_OUTPUTS) + j
+                ch[f"{slot.controller}.{name}"] = base + len(DAMPER_OUTPUTS) + j
     return ch
 
 
@@ -532,22 +258,22 @@ def _source(sim, port: str, units: dict, slots: Sequence, rows: dict, feeds: dic
     if feeding is None:
         inst, var = port.split(".", 1)
         value = sim.fixed_inputs.get(port, units[inst].variables[var].start)
-        return _SRC_CONST, 0, float(value)
+        return SRC_CONST, 0, float(value)
     src = feeding.source
     if src == "ground.acceleration":
-        return _SRC_GROUND, 0, 0.0
+        return SRC_GROUND, 0, 0.0
     inst, var = feeding.source_instance, feeding.source_variable
     if inst == "structure":
-        return _SRC_OUTPUT, rows[var], 0.0
+        return SRC_OUTPUT, rows[var], 0.0
     for d, slot in enumerate(slots):
         if inst == slot.damper and var == "force":
-            return _SRC_FORCE, d, 0.0
+            return SRC_FORCE, d, 0.0
         if inst == slot.controller and var == "voltage":
-            return _SRC_VOLTAGE, d, 0.0
+            return SRC_VOLTAGE, d, 0.0
     raise ValueError(f"backend 'compiled': connection {feeding} is not one the C loop runs; use backend 'direct'")
 
 
-def _set_source(target: _Source, spec: tuple) -> None:
+def _set_source(target: Source, spec: tuple) -> None:
     target.kind, target.index, target.value = spec
 
 
@@ -623,7 +349,7 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
     feeds: dict = {}
     for c in sim.connections:
         feeds.setdefault(c.target, c)
-    devices = (_Device * max(len(slots), 1))()
+    devices = (Device * max(len(slots), 1))()
     run.keep.append(devices)
     ctl_inputs = ctl_fmu.input_names(n)
     starts_names = _controller_outputs(n)
@@ -636,7 +362,7 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
         p = damper.params
         values = [float(getattr(p, f.name)) for f in dataclasses.fields(p)]
         lugre = isinstance(p, dm.LuGreParams)
-        dev.damper_model = _LUGRE if lugre else _BOUC_WEN
+        dev.damper_model = LUGRE if lugre else BOUC_WEN
         for i, v in enumerate(values):
             dev.damper_p[i] = v
         dev.damper_vmax = damper.v_max_V
@@ -644,7 +370,7 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
         dev.bw_linear_hold = 0 if lugre else int(damper.velocity_hold == "linear")
         for field, var in (("displacement", "displacement"), ("velocity", "velocity"), ("voltage", "voltage")):
             spec = _source(sim, f"{slot.damper}.{var}", units, slots, rows, feeds)
-            if spec[0] == _SRC_OUTPUT and _STRUCTURE_FEEDTHROUGH in structure_outputs[spec[1]]:
+            if spec[0] == SRC_OUTPUT and _STRUCTURE_FEEDTHROUGH in structure_outputs[spec[1]]:
                 raise ValueError(f"backend 'compiled': {slot.damper}.{var} is fed by a feedthrough output; "
                                  "use backend 'direct'")
             _set_source(getattr(dev, field), spec)
@@ -668,7 +394,7 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
             dev.ctl_G, dev.ctl_G_size = run._ptr(G), G.size
         starts = np.array([cu.variables[name].start for name in starts_names], dtype=float)
         dev.ctl_start = run._ptr(starts)
-        sources = (_Source * len(ctl_inputs))()
+        sources = (Source * len(ctl_inputs))()
         for j, name in enumerate(ctl_inputs):
             _set_source(sources[j], _source(sim, f"{slot.controller}.{name}", units, slots, rows, feeds))
         run.keep.append(sources)
@@ -676,7 +402,7 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
     r.n_dev = len(slots)
     r.dev = ctypes.addressof(devices)
     r.n_ctl_inputs = len(ctl_inputs)
-    r.gemv = _gemv(n)[0] if numpy_blas else None
+    r.gemv = gemv_address(n)[0] if numpy_blas else None
     # recording
     channels = _channels(n, slots, with_controller)
     cols = []
@@ -707,11 +433,11 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
 def _failed_unit(run: "PreparedRun"):
     """The direct adapter of the unit the C loop names in its error (None: no unit)."""
     r = run.struct
-    if r.err_unit == _UNIT_STRUCTURE:
+    if r.err_unit == UNIT_STRUCTURE:
         return run.units["structure"]
-    if r.err_unit in (_UNIT_DAMPER, _UNIT_CONTROLLER) and 0 <= r.err_device < len(run.slots):
+    if r.err_unit in (UNIT_DAMPER, UNIT_CONTROLLER) and 0 <= r.err_device < len(run.slots):
         slot = run.slots[r.err_device]
-        return run.units[slot.damper if r.err_unit == _UNIT_DAMPER else slot.controller]
+        return run.units[slot.damper if r.err_unit == UNIT_DAMPER else slot.controller]
     return None
 
 
@@ -723,25 +449,25 @@ def _raise_error(run: PreparedRun) -> None:
     unit = _failed_unit(run)
     t, value, kind = r.err_time, r.err_value, r.err_kind
     msg = r.err_msg.decode("utf-8", "replace")
-    if kind == _ERR_FLUSH and run.flush_error is not None:
+    if kind == ERR_FLUSH and run.flush_error is not None:
         raise run.flush_error
     if unit is None:
         raise RuntimeError(f"compiled closed loop: {msg}")
-    if kind == _ERR_INPUT:
+    if kind == ERR_INPUT:
         raise unit.input_error(t, r.err_index, value)
-    if kind == _ERR_TOO_FAST:
+    if kind == ERR_TOO_FAST:
         try:
             detail = dm.too_fast_message(value, run.sim.step_size_s, int(r.err_value2))
         except (OverflowError, ValueError) as exc:  # what int() of the sub-step count says
             detail = str(exc)
         raise unit.failed_step_error(t, detail)
-    if kind == _ERR_STATE and unit.model == "ShearFrame":
+    if kind == ERR_STATE and unit.model == "ShearFrame":
         raise unit.failed_step_error(t, unit.frame.nonfinite_message(r.err_index, value))
-    if kind == _ERR_STATE:
+    if kind == ERR_STATE:
         raise unit.state_error(t, value, r.err_value2)
-    if kind == _ERR_OUTPUT:
+    if kind == ERR_OUTPUT:
         raise unit.output_error(t)
-    if kind == _ERR_STEP:
+    if kind == ERR_STEP:
         raise unit.failed_step_error(t, msg)
     raise unit._error("fmi2ExitInitializationMode", 0.0, f"parameter check failed: {msg}", 3)
 
@@ -773,7 +499,7 @@ class _Pipeline:
         self.error: Optional[BaseException] = None
         self.thread = threading.Thread(target=self._work, name="mr-cosim recording", daemon=True)
         self.thread.start()
-        self.callback = _FLUSH(self._flush)
+        self.callback = FLUSH(self._flush)
 
     def _flush(self, rows: int) -> int:  # in the loop's thread, between two steps
         t0 = _time.perf_counter()
@@ -889,16 +615,16 @@ def run_batch(runs: Sequence[PreparedRun], errors: str = "raise") -> list:
     if any(r.struct.n != n for r in runs):
         raise ValueError("run_batch: every run must have the same number of stories")
     lib = library(n)
-    array = (_Run * len(runs))()
+    array = (Run * len(runs))()
     for i, r in enumerate(runs):
-        ctypes.memmove(ctypes.byref(array[i]), ctypes.byref(r.struct), ctypes.sizeof(_Run))
+        ctypes.memmove(ctypes.byref(array[i]), ctypes.byref(r.struct), ctypes.sizeof(Run))
     t0 = _time.perf_counter()
     lib.mrc_run_batch(array, len(runs))
     wall = _time.perf_counter() - t0
     out = []
     first = None
     for i, r in enumerate(runs):
-        ctypes.memmove(ctypes.byref(r.struct), ctypes.byref(array[i]), ctypes.sizeof(_Run))
+        ctypes.memmove(ctypes.byref(r.struct), ctypes.byref(array[i]), ctypes.sizeof(Run))
         r.wall_s = wall / len(runs)
         if r.struct.err_kind:
             try:
@@ -984,72 +710,10 @@ def fallback_warning() -> str:
     return f"backend 'compiled' is not available ({unavailable_reason()}); running backend 'direct' instead"
 
 
-#: The library's number of stories used for the damper-only entry point (the damper does not depend on it).
-_SERIES_STORIES = 3
-
-
-def damper_series(params, v_max_V: float, dt_s: np.ndarray, displacement_m: np.ndarray,
-                  velocity_m_per_s: np.ndarray, voltage_V: np.ndarray, substeps: Optional[np.ndarray] = None,
-                  use_substeps: bool = False) -> tuple:
-    """One damper over a sampled record in C (``mrc_damper_series``, mrc_loop.h).
-
-    At each sample ``k`` the force at the state of ``t_k`` for the inputs of sample ``k``, then the
-    damper's step over ``dt_s[k]`` with those inputs held: MRDamper at a communication step of
-    length ``dt_s[k]``, ported from :class:`~fmus.damper.mr_damper_models.LuGreDamper` and
-    :class:`~fmus.damper.mr_damper_models.SpencerBoucWenDamper` (linear velocity hold).
-
-    Parameters
-    ----------
-    params : LuGreParams or BoucWenParams
-        The damper.
-    v_max_V : float
-        Upper voltage limit [V]; the command is clipped to ``[0, v_max_V]``.
-    dt_s : ndarray
-        ``n - 1`` step lengths [s], each > 0.
-    displacement_m, velocity_m_per_s, voltage_V : ndarray
-        ``n`` samples of the inputs.
-    substeps : ndarray of int64, optional
-        ``n - 1`` Bouc-Wen RK4 sub-step counts: written with the rule's counts, or, with
-        ``use_substeps``, used instead of the rule (each >= 1).
-    use_substeps : bool
-        See ``substeps``.
-
-    Returns
-    -------
-    force_N : ndarray
-        ``n`` forces [N] (valid up to the failed sample).
-    failed : int
-        0, or the 1-based sample at which the run stopped.
-    reason : str
-        Empty, or why it stopped ("input", "step", "too fast", "state").
-    """
-    from fmus.damper import mr_damper_models as dm
-
-    lib = library(_SERIES_STORIES)
-    lugre = isinstance(params, dm.LuGreParams)
-    p = np.zeros(14)
-    values = [float(getattr(params, f.name)) for f in dataclasses.fields(params)]
-    p[:len(values)] = values
-    n = len(displacement_m)
-    arrays = [np.ascontiguousarray(a, dtype=float) for a in (dt_s, displacement_m, velocity_m_per_s, voltage_V)]
-    if len(arrays[0]) != n - 1 or any(len(a) != n for a in arrays[1:]):
-        raise ValueError(f"damper_series: dt_s must have n - 1 = {n - 1} entries and the inputs n = {n}")
-    if substeps is not None:
-        if substeps.dtype != np.int64 or not substeps.flags.c_contiguous or len(substeps) != n - 1:
-            raise ValueError("damper_series: substeps must be a contiguous int64 array of n - 1 entries")
-        if ctypes.sizeof(ctypes.c_long) != 8:  # pragma: no cover - 64-bit Windows
-            raise RuntimeError("damper_series: substeps need a 64-bit C long")
-    force = np.zeros(n)
-    err = ctypes.c_int(0)
-    failed = lib.mrc_damper_series(
-        _LUGRE if lugre else _BOUC_WEN, p.ctypes.data, float(v_max_V), 0.0 if lugre else params.z_bound_m(),
-        1, n, *(a.ctypes.data for a in arrays), force.ctypes.data,
-        None if substeps is None else substeps.ctypes.data, 1 if use_substeps else 0, ctypes.byref(err))
-    reasons = {_ERR_INPUT: "input", _ERR_STEP: "step", _ERR_TOO_FAST: "too fast", _ERR_STATE: "state"}
-    return force, int(failed), reasons.get(err.value, "")
-
-
 __all__ += ["run_system", "result_of", "fallback_warning", "library_path", "damper_series"]
+
+#: The number of stories of the library the damper-only entry point loads (:mod:`.compiled_series`).
+_SERIES_STORIES = SERIES_STORIES
 
 
 class CompiledBackend(DirectBackend):
