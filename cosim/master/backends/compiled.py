@@ -29,7 +29,8 @@ The modules of the backend, one job each: this one checks a system, lays it out 
 runs it and reads its errors; :mod:`.compiled_library` builds, caches and loads the library
 (compiled on first use; without a C compiler :func:`available` is False and the master falls
 back to the direct backend with one warning) and holds its binary interface;
-:mod:`.compiled_blas` finds and checks numpy's BLAS; :mod:`.compiled_series` is the damper-only
+:mod:`.compiled_blas` finds and checks numpy's BLAS; :mod:`.compiled_errors` turns the loop's
+failures into the direct backend's errors; :mod:`.compiled_series` is the damper-only
 entry point, :func:`damper_series`, one MRDamper over a sampled record (at each sample's own
 step) in one C call, for the least-squares fits of ``mr-cosim identify`` (:mod:`cosim.identify`).
 Their public functions are also names of this module.
@@ -54,10 +55,10 @@ from ...fmi_host import FmuCallError
 from ..failure import FiniteCheckedSink, RunError, run_error, start_sink
 from ..grid import count_steps
 from .compiled_blas import blas_source, gemv_address
-from .compiled_library import (BOUC_WEN, DAMPER_OUTPUTS, ERR_FLUSH, ERR_INPUT, ERR_OUTPUT, ERR_STATE,
-                               ERR_STEP, ERR_TOO_FAST, FLUSH, LUGRE, SRC_CONST, SRC_FORCE, SRC_GROUND,
-                               SRC_OUTPUT, SRC_VOLTAGE, UNIT_CONTROLLER, UNIT_DAMPER, UNIT_STRUCTURE, Device,
-                               Run, Source, available, cache_dir, library, library_path, unavailable_reason)
+from .compiled_errors import raise_error
+from .compiled_library import (BOUC_WEN, DAMPER_OUTPUTS, FLUSH, LUGRE, SRC_CONST, SRC_FORCE, SRC_GROUND, SRC_OUTPUT,
+                               SRC_VOLTAGE, Device, Run, Source, available, cache_dir, library, library_path,
+                               unavailable_reason)
 from .compiled_series import SERIES_STORIES, damper_series
 from .direct import DirectBackend, make_direct_unit
 
@@ -430,48 +431,6 @@ def prepare(sim, duration_s: float, record: Optional[Sequence[str]] = None, deci
     return run
 
 
-def _failed_unit(run: "PreparedRun"):
-    """The direct adapter of the unit the C loop names in its error (None: no unit)."""
-    r = run.struct
-    if r.err_unit == UNIT_STRUCTURE:
-        return run.units["structure"]
-    if r.err_unit in (UNIT_DAMPER, UNIT_CONTROLLER) and 0 <= r.err_device < len(run.slots):
-        slot = run.slots[r.err_device]
-        return run.units[slot.damper if r.err_unit == UNIT_DAMPER else slot.controller]
-    return None
-
-
-def _raise_error(run: PreparedRun) -> None:
-    """The direct backend's error for the failure the C loop reported (its adapters' texts)."""
-    from fmus.damper import mr_damper_models as dm
-
-    r = run.struct
-    unit = _failed_unit(run)
-    t, value, kind = r.err_time, r.err_value, r.err_kind
-    msg = r.err_msg.decode("utf-8", "replace")
-    if kind == ERR_FLUSH and run.flush_error is not None:
-        raise run.flush_error
-    if unit is None:
-        raise RuntimeError(f"compiled closed loop: {msg}")
-    if kind == ERR_INPUT:
-        raise unit.input_error(t, r.err_index, value)
-    if kind == ERR_TOO_FAST:
-        try:
-            detail = dm.too_fast_message(value, run.sim.step_size_s, int(r.err_value2))
-        except (OverflowError, ValueError) as exc:  # what int() of the sub-step count says
-            detail = str(exc)
-        raise unit.failed_step_error(t, detail)
-    if kind == ERR_STATE and unit.model == "ShearFrame":
-        raise unit.failed_step_error(t, unit.frame.nonfinite_message(r.err_index, value))
-    if kind == ERR_STATE:
-        raise unit.state_error(t, value, r.err_value2)
-    if kind == ERR_OUTPUT:
-        raise unit.output_error(t)
-    if kind == ERR_STEP:
-        raise unit.failed_step_error(t, msg)
-    raise unit._error("fmi2ExitInitializationMode", 0.0, f"parameter check failed: {msg}", 3)
-
-
 def _finish(run: PreparedRun, rows: Optional[int] = None, out: Optional[np.ndarray] = None) -> np.ndarray:
     full = (run.data if out is None else out)[:rows]
     data = full[:, :len(run.columns)]
@@ -584,7 +543,7 @@ def run_prepared(run: PreparedRun, sink=None, progress: Optional[Callable[[int, 
         if pipeline is not None:
             pipeline.finish()  # raises what the sink raised
     if rc:
-        _raise_error(run)
+        raise_error(run)
     return _finish(run, 0) if sink is not None else _finish(run)
 
 
@@ -628,7 +587,7 @@ def run_batch(runs: Sequence[PreparedRun], errors: str = "raise") -> list:
         r.wall_s = wall / len(runs)
         if r.struct.err_kind:
             try:
-                _raise_error(r)
+                raise_error(r)
             except Exception as exc:  # noqa: BLE001 - handed back or re-raised below
                 out.append(exc)
                 first = first or exc
