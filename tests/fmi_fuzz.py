@@ -56,6 +56,8 @@ from fmpy.fmi2 import (
     fmi2ValueReference,
 )
 from fmpy import calloc, free
+
+from cosim.fmi_host import release_pythonfmu_state
 from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
@@ -120,6 +122,10 @@ class Harness:
         self.log.append((status, text))
 
     def close(self):
+        # what a Python host of pythonfmu 0.7.0 FMUs must do once their instances are freed (a
+        # use-after-free at process exit in its library, which aborts the host at random:
+        # cosim.fmi_host.release_pythonfmu_state, as the master's own host does)
+        release_pythonfmu_state(self.fmu.dll)
         self.fmu.freeLibrary()
         if self._own_dir:
             shutil.rmtree(self.dir, ignore_errors=True)
