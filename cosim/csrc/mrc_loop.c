@@ -3,6 +3,7 @@
  * -ffp-contract=off: no fused multiply-add), so that every double is rounded as in the direct
  * backend. */
 #include "mrc_loop.h"
+#include "mrc_damper.h"
 #include "mrc_model.h"
 
 #include <math.h>
@@ -40,7 +41,7 @@ size_t mrc_run_size(void) { return sizeof(mrc_run); }
 typedef struct {
     int model;
     const double *p;
-    double vmax, zmax, zbound;
+    double vmax, zbound;
     int linear_hold;
     double z, y, u;          /* LuGre: z, 0, the clipped voltage; Bouc-Wen: z, y, u */
     double clip_count;
@@ -77,12 +78,7 @@ static void lugre_step(damper_t *d, double xd, double v, double h) {
         d->clip_count += 1.0;
     }
     d->u = v;
-    if (xd != 0.0) {
-        double a0 = p[5];
-        double z = d->z;
-        double zs = xd > 0.0 ? d->zmax : -d->zmax;
-        d->z = z + (zs - z) * -expm1(-a0 * fabs(xd) * h);
-    }
+    d->z = mrc_lugre_z_step(d->z, xd, p[5], h);
 }
 
 /* SpencerBoucWenDamper.step: 0, or MRC_ERR_TOO_FAST with *nsub_out the sub-steps needed.
@@ -233,7 +229,7 @@ typedef struct {
     double *s, *z, *tmp, *yv;     /* ShearFrame: z = [x; x'; xg''; f_1..f_n], s = z[:2n] */
     device_t *dev;
     double *fin;                  /* the structure's force input of each device (its story) */
-    const double *abd_p[MRC_N_STORIES], *y_p[MRC_N_STORIES]; /* the column prefixes, m = 1..n */
+    const double *abd_p[MRC_N_STORIES], *a_p[MRC_N_STORIES]; /* the column prefixes, m = 1..n */
     double *row;                  /* every channel's value at the recorded point */
     int n_channels;
 } loop_t;
@@ -266,13 +262,22 @@ static int force_prefix(const loop_t *L) {
     return m;
 }
 
-/* DirectShearFrame._refresh: y = Y z with the current force inputs (a non-finite force is not
- * applied: what the direct adapter keeps from its previous refresh at this state) */
+/* DirectShearFrame._refresh (ShearFrame._outputs_at) with the current force inputs (a non-finite
+ * force is not applied: what the direct adapter keeps from its previous refresh at this state):
+ * y = [x; x'; A_acc z; drifts; drift velocities] */
 static void structure_outputs(loop_t *L) {
-    int m;
+    const int n = L->n, n2 = L->n2;
+    const double *s = L->s;
+    double *y = L->yv;
+    int m, i;
     set_forces(L);
     m = force_prefix(L);
-    mrc_matvec(L->r->gemv, L->ny, L->n2 + 1 + m, L->y_p[m - 1], L->z, L->yv);
+    for (i = 0; i < n2; i++) y[i] = s[i];
+    mrc_matvec(L->r->gemv, n, n2 + 1 + m, L->a_p[m - 1], L->z, y + n2);
+    y[3 * n] = s[0];
+    for (i = 1; i < n; i++) y[3 * n + i] = s[i] - s[i - 1];
+    y[4 * n] = s[n];
+    for (i = 1; i < n; i++) y[4 * n + i] = s[n + i] - s[n + i - 1];
 }
 
 /* an output of the structure without feedthrough (x, x', drift, drift velocity), from the
@@ -602,9 +607,9 @@ int mrc_run_one(mrc_run *r) {
         size_t off_a = 0, off_y = 0;
         for (d = 0; d < n; d++) {  /* the prefixes of m = d + 1 columns of forces, one after another */
             L.abd_p[d] = r->abd + off_a;
-            L.y_p[d] = r->ymat + off_y;
+            L.a_p[d] = r->amat + off_y;
             off_a += (size_t)L.n2 * (size_t)(L.n2 + 2 + d);
-            off_y += (size_t)L.ny * (size_t)(L.n2 + 2 + d);
+            off_y += (size_t)L.n * (size_t)(L.n2 + 2 + d);
         }
     }
     rc = 0;
@@ -615,7 +620,6 @@ int mrc_run_one(mrc_run *r) {
         D->d.model = spec->damper_model;
         D->d.p = spec->damper_p;
         D->d.vmax = spec->damper_vmax;
-        D->d.zmax = 1.0 / spec->damper_p[5];
         D->d.zbound = spec->bw_zbound;
         D->d.linear_hold = spec->bw_linear_hold;
         D->v = spec->voltage.kind == MRC_SRC_CONST ? spec->voltage.value : 0.0;
@@ -650,7 +654,6 @@ long mrc_damper_series(int model, const double *p, double vmax, double zbound, i
     d.model = model;
     d.p = p;
     d.vmax = vmax;
-    d.zmax = 1.0 / p[5];
     d.zbound = zbound;
     d.linear_hold = linear_hold;
     *err_kind = MRC_ERR_NONE;

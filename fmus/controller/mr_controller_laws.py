@@ -34,8 +34,10 @@ the clipped-optimal strategy uses one small numpy mat-vec. This module never imp
 """
 from __future__ import annotations
 
-import math
 import dataclasses
+import functools
+import math
+import operator
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
@@ -153,6 +155,13 @@ def structure_theta(structure, story: int = 1) -> tuple:
     m, c, k = building_matrices(structure)
     j = int(story) - 1
     return tuple(float(v) for v in k[j]) + tuple(float(v) for v in c[j]) + (float(m[j, j]),)
+
+
+def _within(values, rng: float) -> bool:
+    """True when every entry is finite and in ``[-rng, rng]`` (one pass each in C: min, max and
+    the sum, which is finite for finite entries unless it overflows, a case left to the
+    per-entry checks like any other False)."""
+    return -rng <= min(values) and max(values) <= rng and math.isfinite(sum(values))
 
 
 def _tuple_matrix(a) -> tuple:
@@ -1515,6 +1524,53 @@ def discretize_kalman(design: LQGDesign, dt_s: float, row: int = 0) -> dict:
 DESIGN_STEP_RTOL = 1e-9
 
 
+#: Bound of the design cache (:func:`_cached_design`): designs and sampled gains kept.
+DESIGN_CACHE_SIZE = 64
+_DESIGN_CACHE: dict = {}
+
+
+def _remember(key, value) -> None:
+    while _DESIGN_CACHE and len(_DESIGN_CACHE) >= DESIGN_CACHE_SIZE:
+        del _DESIGN_CACHE[next(iter(_DESIGN_CACHE))]
+    _DESIGN_CACHE[key] = value
+
+
+def _cached_design(cfg: "ControllerConfig", strategy: int, stories: tuple) -> tuple:
+    """``(key, design)``: the clipped-optimal (or Lyapunov) :class:`LQGDesign` of ``cfg`` for the
+    damper ``stories``, made once per distinct input and shared (its arrays read-only).
+
+    The key holds every input of the design, exactly: the strategy, the bytes of the nominal
+    M, C, K, the LQG weights and intensities (and the Lyapunov weight), the regulated floor
+    and the stories; the same inputs give the identical arrays. The sampled gains of
+    :meth:`MRControllerLaw.kalman_gain_matrix` are cached under ``(key, dt, row)``. At most
+    :data:`DESIGN_CACHE_SIZE` entries, the oldest dropped first (a design study that visits
+    many designs recomputes, it never grows the memory).
+    """
+    ns = cfg.nominal_structure()
+    lyapunov = strategy == STRATEGY_LYAPUNOV
+    key = ("design", lyapunov, tuple(a.tobytes() for a in ns), tuple(a.shape for a in ns),
+           float(cfg.lqg_accel_weight_s4_per_m2), float(cfg.lqg_force_weight_per_N2),
+           float(cfg.lqg_ground_accel_intensity_m2_per_s3), float(cfg.lqg_accel_noise_intensity_m2_per_s3),
+           float(cfg.lqg_disp_noise_intensity_m2_s), int(cfg.lqg_regulated_floor), tuple(stories),
+           float(cfg.lyapunov_displacement_weight) if lyapunov else None)
+    design = _DESIGN_CACHE.get(key)
+    if design is None:
+        design = design_lqg(ns, cfg.lqg_accel_weight_s4_per_m2, cfg.lqg_force_weight_per_N2,
+                            cfg.lqg_ground_accel_intensity_m2_per_s3, cfg.lqg_accel_noise_intensity_m2_per_s3,
+                            cfg.lqg_disp_noise_intensity_m2_s, regulated_floor=cfg.lqg_regulated_floor,
+                            stories=stories)
+        if lyapunov:
+            # the same sampled Kalman filter; the first row of G gives -B^T P s_hat_k|k
+            P = lyapunov_matrix(ns, cfg.lyapunov_displacement_weight)
+            design = dataclasses.replace(design, K=design.Bu.T @ P)
+        for field in dataclasses.fields(design):
+            value = getattr(design, field.name)
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+        _remember(key, design)
+    return key, design
+
+
 def same_design_step(designed_s: Optional[float], dt_s: float) -> bool:
     """True if a gain designed for ``designed_s`` serves the step ``dt_s`` (:data:`DESIGN_STEP_RTOL`).
 
@@ -1610,17 +1666,7 @@ class MRControllerLaw:
         self._lqg = None
         self._kf_cache: dict = {}
         if self._strategy in KALMAN_STRATEGIES:
-            ns = cfg.nominal_structure()
-            self._lqg = design_lqg(ns, cfg.lqg_accel_weight_s4_per_m2,
-                                   cfg.lqg_force_weight_per_N2,
-                                   cfg.lqg_ground_accel_intensity_m2_per_s3,
-                                   cfg.lqg_accel_noise_intensity_m2_per_s3,
-                                   cfg.lqg_disp_noise_intensity_m2_s,
-                                   regulated_floor=cfg.lqg_regulated_floor, stories=self._stories)
-            if self._strategy == STRATEGY_LYAPUNOV:
-                # the same sampled Kalman filter; the first row of G gives -B^T P s_hat_k|k
-                P = lyapunov_matrix(ns, cfg.lyapunov_displacement_weight)
-                self._lqg = dataclasses.replace(self._lqg, K=self._lqg.Bu.T @ P)
+            self._design_key, self._lqg = _cached_design(cfg, self._strategy, self._stories)
             nd = len(self._stories)
             self._w_vec = np.zeros(3 * n + 2 * nd)
             self._out_vec = np.zeros(2 * n + 1)
@@ -1769,7 +1815,12 @@ class MRControllerLaw:
             return None
         G = self._kf_cache.get(dt_s)
         if G is None:
-            G = discretize_kalman(self._lqg, dt_s, self._own)["G"]
+            key = (self._design_key, float(dt_s), self._own)
+            G = _DESIGN_CACHE.get(key)
+            if G is None:
+                G = discretize_kalman(self._lqg, dt_s, self._own)["G"]
+                G.flags.writeable = False
+                _remember(key, G)
             self._kf_cache[dt_s] = G
         return G
 
@@ -1847,12 +1898,14 @@ class MRControllerLaw:
             raise _fail("velocity_m_per_s", velocity_m_per_s, "m/s", f"must have n_stories = {n} entries")
         x = list(displacement_m)
         v = list(velocity_m_per_s)
-        for i in range(n):
-            if not -xr <= x[i] <= xr:
-                x[i] = self._meas(f"displacement_m[{i}]", x[i], xr, "m")
-        for i in range(n):
-            if not -vr <= v[i] <= vr:
-                v[i] = self._meas(f"velocity_m_per_s[{i}]", v[i], vr, "m/s")
+        if not _within(x, xr):  # else every entry is finite and in range: nothing to do
+            for i in range(n):
+                if not -xr <= x[i] <= xr:
+                    x[i] = self._meas(f"displacement_m[{i}]", x[i], xr, "m")
+        if not _within(v, vr):
+            for i in range(n):
+                if not -vr <= v[i] <= vr:
+                    v[i] = self._meas(f"velocity_m_per_s[{i}]", v[i], vr, "m/s")
         ar = self._ar
         if not -ar <= xg <= ar:
             xg = self._meas("ground_accel_m_per_s2", xg, ar, "m/s^2")
@@ -1866,9 +1919,10 @@ class MRControllerLaw:
                 raise _fail("other_damper_force_N", other_damper_force_N, "N",
                             f"must have n_stories = {n} entries")
             fo = list(other_damper_force_N)
-            for i in range(n):
-                if not -fr <= fo[i] <= fr:
-                    fo[i] = self._meas(f"other_damper_force_N[{i}]", fo[i], fr, "N")
+            if not _within(fo, fr):
+                for i in range(n):
+                    if not -fr <= fo[i] <= fr:
+                        fo[i] = self._meas(f"other_damper_force_N[{i}]", fo[i], fr, "N")
         strategy = self._strategy
         if len(abs_accel_m_per_s2) != n:
             raise _fail("abs_accel_m_per_s2", abs_accel_m_per_s2, "m/s^2",
@@ -1879,7 +1933,7 @@ class MRControllerLaw:
                 a = acc[i]
                 if not -ar <= a <= ar:
                     acc[i] = self._meas(f"abs_accel_m_per_s2[{i}]", a, ar, "m/s^2")
-        else:
+        elif not _within(abs_accel_m_per_s2, ar):
             for i in range(n):
                 a = abs_accel_m_per_s2[i]
                 if not -ar <= a <= ar:  # checked (and counted) though unused here
@@ -1907,24 +1961,20 @@ class MRControllerLaw:
         ph5 = self._a_ref * q - self._w2 * xj
         ths = self._ths
         if strategy == STRATEGY_ADAPTIVE:
-            # phi_S = (x_1..x_N, x_1'..x_N', 2 zeta w q - w^2 x_j), summed left to right
-            acc_s = ths[0] * x[0]
-            for i in range(1, n):
-                acc_s += ths[i] * x[i]
-            for i in range(n):
-                acc_s += ths[n + i] * v[i]
-            acc_s += ths[2 * n] * ph5
+            # phi_S = (x_1..x_N, x_1'..x_N', 2 zeta w q - w^2 x_j); theta_S . phi_S summed left to
+            # right, each product rounded, then added in order (functools.reduce: the loop
+            # acc = p_1; acc += p_2; ... in C)
+            phi_s = x + v
+            phi_s.append(ph5)
+            acc_s = functools.reduce(operator.add, map(operator.mul, ths, phi_s))
             f_next = fo[j + 1] if j + 1 < n else 0.0
             fc = self._kappa * xi - acc_s + f_next
             volt, _ = inverse_voltage(fc, z, xd, th, self._s1, L_eps, self._delta, self._vmax)
-            # adaptation eq 13 (explicit Euler) + projection
+            # adaptation eq 13 (explicit Euler) + projection: t_i = theta_i - (h xi P_i) phi_i
             c = h * xi
-            P = self._P
-            lo, hi = self._slo, self._shi
-            for i in range(2 * n + 1):
-                phi = x[i] if i < n else (v[i - n] if i < 2 * n else ph5)
-                t = ths[i] - c * P[i] * phi
-                ths[i] = lo[i] if t < lo[i] else (hi[i] if t > hi[i] else t)
+            ths[:] = [lo if t < lo else (hi if t > hi else t)
+                      for t, lo, hi in zip([t - c * p * f for t, p, f in zip(ths, self._P, phi_s)],
+                                           self._slo, self._shi)]
         elif strategy in KALMAN_STRATEGIES:
             w = self._w_vec
             n2 = 2 * n

@@ -81,8 +81,9 @@ class OpenSeesStructure(StructureOutputs, Fmi2Slave):
         self.script = Path(resources) / script if resources and script else None
         self.table = variable_table(n)
         # outputs: StructureOutputs (osf.output_names order)
-        self.w = fmi.Wiring(self, self.table, getters=self._output_getters(self.table))
+        self.w = fmi.Wiring(self, self.table, **self._output_wiring(self.table))
         self._in = self.w.indices(["ground_acceleration"] + [f"damper_force[{i}]" for i in range(1, n + 1)])
+        self._bind_outputs()
         self._substeps = self.w.indices(["substeps"])[0]
 
     def _forces(self):

@@ -133,10 +133,11 @@ class ShearFrame(StructureOutputs, Fmi2Slave):
         n = self.n_stories
         self.table = variable_table(n)
         # outputs [x, x', xa'', drift, drift velocity] (sfm.output_names order): StructureOutputs
-        self.w = fmi.Wiring(self, self.table, getters=self._output_getters(self.table))
+        self.w = fmi.Wiring(self, self.table, **self._output_wiring(self.table))
         w = self.w
         self._in = w.indices(["ground_acceleration"] + [f"damper_force[{j}]" for j in range(1, n + 1)])
         self._par = [w.indices(matrix_parameter_names(base, n)) for base, _, _, _ in MATRIX_PARAMETERS]
+        self._bind_outputs()
 
     # -- FMI ------------------------------------------------------------------------------------
     def exit_initialization_mode(self):

@@ -2,8 +2,11 @@
 
 Both FMUs hold a physics object ``self.frame`` with ``outputs(damper_forces)`` (every output, in
 the FMU's output order) and ``step(xg, damper_forces, h)``; their outputs are the values of one
-``frame.outputs`` call, recomputed on the first get after an input was set or a step was made.
+``frame.outputs`` call, written into the wiring's values on the first get after an input was set
+or a step was made, and read in one batch.
 """
+
+import math
 
 from ..fmu_support import finite
 
@@ -11,12 +14,13 @@ from ..fmu_support import finite
 class StructureOutputs:
     """Mixin of a structure FMU (a pythonfmu ``Fmi2Slave`` with ``self.w``, its ``fmu_support.Wiring``).
 
-    Call :meth:`_output_getters` before making the wiring, then set ``self._in`` (the value
-    indices of ``ground_acceleration`` and ``damper_force[1..N]``) and ``self.frame``.
+    Make the wiring with ``fmu_support.Wiring(self, table, **self._output_wiring(table))``, set
+    ``self._in`` (the value indices of ``ground_acceleration`` and ``damper_force[1..N]``), then
+    call :meth:`_bind_outputs`; ``self.frame`` is set at exit of initialisation.
     """
 
-    def _output_getters(self, table) -> dict:
-        """Output name -> getter, for ``fmu_support.Wiring(getters=...)``; the outputs start at 0.
+    def _output_wiring(self, table) -> dict:
+        """The keyword arguments of ``fmu_support.Wiring`` that refresh the outputs.
 
         Parameters
         ----------
@@ -26,26 +30,19 @@ class StructureOutputs:
         Returns
         -------
         dict
+            ``refresh`` and ``refreshed`` (the output names).
         """
-        outputs = {}
-        self._out = []
-        for spec in table:
-            if spec.causality == "output":
-                outputs[spec.name] = self._output_getter(len(outputs))
-                self._out.append(0.0)
-        self._out_names = list(outputs)
+        self._out_names = [spec.name for spec in table if spec.causality == "output"]
         self.frame = None
-        return outputs
+        return {"refresh": self._refresh, "refreshed": self._out_names}
 
-    def _output_getter(self, j):
-        out = self._out
-
-        def get():
-            if self.w.inputs_changed:
-                self._refresh()
-            return out[j]
-
-        return get
+    def _bind_outputs(self) -> None:
+        """The outputs' value indices, one slice (the table lists them together)."""
+        w = self.w
+        first = w.index[self._out_names[0]]
+        n_out = len(self._out_names)
+        assert w.indices(self._out_names) == list(range(first, first + n_out))  # the table lists them together
+        self._out = slice(first, first + n_out)
 
     def _refresh(self):
         """Outputs from the state and the damper forces currently set; a non-finite force, or
@@ -53,11 +50,12 @@ class StructureOutputs:
         w = self.w
         v = w.values
         forces = [v[i] for i in self._in[1:]]
-        if self.frame is not None and all(finite(f) for f in forces):
+        # a finite sum: every term finite (one pass in C); otherwise the terms are looked at
+        if self.frame is not None and (math.isfinite(sum(forces)) or all(finite(f) for f in forces)):
             out = self.frame.outputs(forces)
-            bad = next((j for j, y in enumerate(out) if not finite(y)), None)
+            bad = None if math.isfinite(sum(out)) else next((j for j, y in enumerate(out) if not finite(y)), None)
             if bad is None:
-                self._out[:] = out
+                v[self._out] = out
             else:  # the next step with these forces is refused (the frame's step)
                 given = ", ".join(f"damper_force[{j}] = {f!r} N" for j, f in enumerate(forces, start=1) if f != 0.0)
                 w.log_error(f"{given or 'damper forces 0'}: {self._out_names[bad]} = {out[bad]!r} at the current "
