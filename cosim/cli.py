@@ -205,6 +205,21 @@ def _ground_motion_while_importing(s, fmt):
         return making.result()
 
 
+def _kept_of_stopped_run(exc, s, json_path: Path, data_path: Path) -> str:
+    """The JSON record of a run that stopped (``run.stopped``, ``run.error``; no metrics) beside
+    the rows it recorded; what the error line says was kept."""
+    histories = getattr(exc, "time_histories", None)
+    if not histories or not histories.get("rows"):
+        return "nothing was recorded before it"
+    rows = histories["rows"]
+    last = (rows - 1) * s.simulation.decimation * s.simulation.step_s
+    if exc.result is None:
+        return f"kept the {rows} rows recorded before it (t = 0 to {last:g} s) in {data_path}"
+    exc.result.info.update(time_histories=histories, stopped=True, error=str(exc))
+    exc.result.write_json(json_path, scenario=s.to_dict(), metrics=None)
+    return f"kept the {rows} rows recorded before it (t = 0 to {last:g} s) in {data_path} and {json_path}"
+
+
 def cmd_run(args) -> int:
     """``mr-cosim run``: one scenario; time histories (Arrow or CSV, streamed) and a JSON record.
 
@@ -225,8 +240,15 @@ def cmd_run(args) -> int:
     motion = _ground_motion_while_importing(s, args.format)  # a bad record fails here, before anything is written
     steps = int(round(runs.duration_of(s, motion) / s.simulation.step_s))
     data_path = out / f"{s.name}{TIME_HISTORY_SUFFIXES[args.format]}"  # its folder made when the run starts
-    result, summary = runs.run(s, fmus=args.fmus, native_controller=args.native_controller, path=data_path,
-                               fmt=args.format, progress=progress_bars(s.name, steps), motion=motion)
+    from .master.failure import RunError
+
+    try:
+        result, summary = runs.run(s, fmus=args.fmus, native_controller=args.native_controller, path=data_path,
+                                   fmt=args.format, progress=progress_bars(s.name, steps), motion=motion)
+    except RunError as exc:
+        print(f"mr-cosim run: {exc}; {_kept_of_stopped_run(exc, s, out / f'{s.name}.json', data_path)}",
+              file=sys.stderr)
+        return 2
     json_path = result.write_json(out / f"{s.name}.json", scenario=s.to_dict(), metrics=summary)
     rows = result.info["time_histories"]["rows"]
     print(f"{s.name}: {rows} rows, {result.info.get('wall_time_s', float('nan')):.2f} s wall time")

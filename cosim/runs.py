@@ -393,7 +393,9 @@ def run_scenario_to_file(s: sc.Scenario, fmu_paths: dict, path, fmt: Optional[st
     """Run one scenario with its time histories streamed to ``path`` as the run goes (memory:
     one chunk of :data:`cosim.master.results.CHUNK_ROWS` rows, whatever the run's length) and
     its metrics summarised a chunk at a time (:func:`cosim.metrics.summary_parts`). A run that
-    fails leaves no file.
+    stops (:class:`~cosim.master.failure.RunError`: a step refused, an output not finite) keeps
+    the rows recorded before it in a complete file, named on the error
+    (``error.time_histories``: the file, its format and rows); any other failure leaves no file.
 
     Parameters
     ----------
@@ -419,14 +421,20 @@ def run_scenario_to_file(s: sc.Scenario, fmu_paths: dict, path, fmt: Optional[st
         naming the file, its format and rows; the summary dict, or None if the scenario's
         outputs leave out signals the metrics need.
     """
+    from .master.failure import RunError
     from .master.results import CHUNK_ROWS, TimeHistoryWriter
 
     sim, duration = simulation(s, fmu_paths, motion)
     record = list(s.simulation.outputs) or None
     with TimeHistoryWriter(path, None, fmt, sim.step_size_s) as writer:
         sink = _SummarySink(writer, s)
-        result = sim.run(duration, record=record, decimation=s.simulation.decimation, progress=progress, sink=sink,
-                         chunk_rows=chunk_rows or CHUNK_ROWS)
+        try:
+            result = sim.run(duration, record=record, decimation=s.simulation.decimation, progress=progress,
+                             sink=sink, chunk_rows=chunk_rows or CHUNK_ROWS)
+        except RunError as exc:  # nothing lost of what was recorded before the run stopped
+            writer.keep()
+            exc.time_histories = writer.describe()
+            raise
     result.info["time_histories"] = writer.describe()
     return result, sink.summary()
 

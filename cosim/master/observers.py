@@ -98,6 +98,28 @@ class TimeSeriesObserver:
         self.rows_out += n_rows
         self.flush_s += time.perf_counter() - t0
 
+    def flush_complete(self) -> int:
+        """For a run that stopped: hand the sink every complete row still held (a row the
+        failed step left half recorded is dropped).
+
+        Returns
+        -------
+        int
+            The rows handed to the sink in all (0 without a sink).
+        """
+        if self.sink is None:
+            return 0
+        width = len(self.layout)
+        n_rows = len(self.rows) // width if width else 0
+        del self.rows[n_rows * width:]
+        if n_rows:
+            data = self._ordered(n_rows)
+            del self.rows[:]
+            steps = np.arange(self.rows_out, self.rows_out + n_rows, dtype=np.int64) * self.decimation
+            self.sink.write(steps.astype(float) * self.step_size_s, data)
+            self.rows_out += n_rows
+        return self.rows_out
+
     def _ordered(self, n_rows: int) -> np.ndarray:
         width = len(self.layout)
         if not width:

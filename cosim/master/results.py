@@ -290,7 +290,8 @@ def time_history_format(path, fmt: Optional[str] = None) -> str:
 class TimeHistoryWriter:
     """Writes time histories chunk by chunk (:meth:`write`), so that a run of any length needs
     the memory of one chunk; :meth:`close` finishes the file. Used as a context manager, an
-    exception inside removes the unfinished file (a run that fails leaves no time histories).
+    exception inside removes the unfinished file, unless :meth:`keep` finished it (a run that
+    stopped keeps the rows it recorded before the failure).
 
     Parameters
     ----------
@@ -321,6 +322,7 @@ class TimeHistoryWriter:
         self.columns: Optional[tuple] = None
         self.rows = 0
         self._closed = False
+        self._kept = False
         self._fh = self._writer = None
         if columns is not None:
             self.start(columns)
@@ -398,6 +400,18 @@ class TimeHistoryWriter:
                 self._fh.close()
         return self.path
 
+    def keep(self) -> Path:
+        """Finish the file of a run that stopped, so that it holds the rows written before the
+        failure (a complete, readable file); leaving the context with the error keeps it.
+
+        Returns
+        -------
+        Path
+            The file.
+        """
+        self._kept = True
+        return self.close()
+
     def abort(self) -> None:
         """Close and remove the unfinished file (if it was opened)."""
         opened = self._fh is not None
@@ -421,7 +435,7 @@ class TimeHistoryWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
+        if exc_type is None or self._kept:
             self.close()
         else:
             self.abort()

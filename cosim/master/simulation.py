@@ -448,6 +448,11 @@ class CoSimulation:
             except RunError:  # already names its source (a chunk with a non-finite output)
                 raise
             except FmuCallError as exc:
+                if sink is not None:  # the rows recorded before the run stopped go to the file too
+                    try:
+                        recorder.flush_complete()
+                    except Exception:  # noqa: BLE001 - keeping the record must never hide the run's error
+                        pass
                 raise run_error(exc, units, self.connections,
                                         self._partial_result(recorder, decimation, started, units)) from exc
         finally:

@@ -17,6 +17,7 @@ import textwrap
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cosim import cli
@@ -95,6 +96,52 @@ def test_every_shipped_opensees_scenario_runs_on_the_direct_backend_and_not_the_
     proc = subprocess.run([str(SCRIPT), "run", name, "--backend", "compiled", "--out", str(tmp_path / "c")],
                           capture_output=True, text=True, cwd=tmp_path, timeout=120, env={**os.environ, "PYTHONPATH": ""})
     assert proc.returncode != 0 and "not 'compiled'" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+STOPS_WHEN_IT_MOVES = """exec(open(__file__.replace("stops.py", "frame.py")).read())
+
+
+def setup_analysis(ops):
+    # a convergence test that only a step in which nothing moves passes
+    ops.constraints('Plain'); ops.numberer('Plain'); ops.system('FullGeneral')
+    ops.test('NormDispIncr', 1e-300, 1); ops.algorithm('Newton'); ops.integrator('Newmark', 0.5, 0.25)
+    ops.analysis('Transient')
+"""
+
+
+@pytest.mark.parametrize("fmt", ["arrow", "csv"])
+def test_a_run_that_stops_keeps_what_it_recorded(fmt, tmp_path):
+    # the issue's "nothing lost of what was recorded before": 0.3 s at rest (every step converges,
+    # nothing moves), then a pulse the model cannot follow: the run stops at the first step of the
+    # pulse, t = 0.3 s, and the rows of t = 0 to 0.3 s are in a complete, readable file
+    from cosim.master.results import read_time_histories
+
+    (tmp_path / "frame.py").write_text((DATA / "opensees" / "dyke1996_elastic.py").read_text(encoding="utf-8"),
+                                       encoding="utf-8")
+    (tmp_path / "stops.py").write_text(STOPS_WHEN_IT_MOVES, encoding="utf-8")
+    rows = [f"{k * 0.001:.3f}, {0.0 if k < 300 else 0.1}" for k in range(601)]
+    (tmp_path / "pulse.csv").write_text("time, acceleration\n" + "\n".join(rows) + "\n", encoding="utf-8")
+    (tmp_path / "stops.toml").write_text('name = "stops"\n[simulation]\nbackend = "direct"\n'
+                                         '[ground_motion]\nsource = "csv"\npath = "pulse.csv"\nunits = "g"\n'
+                                         'time_scale = 1.0\n'
+                                         '[damper]\nenabled = false\n[structure]\nopensees_script = "stops.py"\n',
+                                         encoding="utf-8")
+    out = tmp_path / "out"
+    proc = subprocess.run([str(SCRIPT), "run", "stops.toml", "--format", fmt, "--out", str(out)], capture_output=True,
+                          text=True, cwd=tmp_path, timeout=300, env={**os.environ, "PYTHONPATH": ""})
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    line = proc.stderr.strip()
+    assert len(line.splitlines()) == 1 and "did not converge" in line and "t = 0.3" in line, line
+    data = out / ("stops.arrow" if fmt == "arrow" else "stops.csv")
+    assert "kept the 301 rows recorded before it (t = 0 to 0.3 s)" in line and str(data) in line, line
+    table = read_time_histories(data)
+    time = np.asarray(table.time)
+    # the rows of the steps that were made, to the bit of the grid k h (h = 1 ms)
+    assert len(time) == 301 and np.array_equal(time, np.arange(301) * 0.001)
+    assert np.all(np.asarray(table["structure.displacement[1]"]) == 0.0)  # at rest: exactly zero
+    record = json.loads((out / "stops.json").read_text(encoding="utf-8"))
+    assert record["run"]["stopped"] is True and "did not converge" in record["run"]["error"]
+    assert record["time_histories"]["rows"] == 301 and record["metrics"] is None
 
 
 def test_an_opensees_scenario_runs_on_the_fmu_backend(tmp_path):
