@@ -14,9 +14,15 @@ not a TOML file; the damper and controller TOML it writes are read back by the s
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any, Callable, Optional
 
-__all__ = ["fail", "check_keys", "boolean", "integer", "number", "string"]
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python < 3.11
+    import tomli as tomllib
+
+__all__ = ["fail", "check_keys", "boolean", "integer", "number", "string", "read_spec_file"]
 
 
 def fail(error: type, where: str, key: str, value: Any, rule: str) -> Exception:
@@ -163,3 +169,37 @@ def string(error: type, where: str, key: str, value: Any, choices=None) -> str:
     if choices is not None and value not in choices:
         raise fail(error, where, key, value, f"expected one of {list(choices)}")
     return value
+
+
+def read_spec_file(path, shipped: dict, error: type, what: str) -> tuple:
+    """``(path, parsed TOML)`` of a spec file, or of a shipped one by name (``shipped``: name ->
+    path); ``error(message)`` naming the file for a missing, unreadable or malformed one.
+    Shared by scenarios, ensemble specs and study specs.
+
+    Parameters
+    ----------
+    path : str or Path
+        A file, or the name of a shipped one.
+    shipped : dict
+        Name -> path of the shipped files.
+    error : type
+        The exception class to raise (names the file).
+    what : str
+        What the file is, for messages.
+
+    Returns
+    -------
+    tuple
+        ``(path, parsed TOML)``.
+    """
+    p = Path(path)
+    if not p.is_file() and p.suffix == "" and str(p) in shipped:
+        p = shipped[str(p)]
+    if not p.is_file():
+        raise error(f"{p}: no such {what} (shipped {what}s: {', '.join(shipped)})")
+    try:
+        return p, tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{p}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise error(f"{p}: not a UTF-8 text file ({exc.reason})") from None
