@@ -8,6 +8,7 @@ all run scenarios through here.
 from __future__ import annotations
 
 import functools
+import json
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -213,8 +214,10 @@ def duration_of(s: sc.Scenario, motion) -> float:
 
 def with_structure_files(s: sc.Scenario, fmu_paths: dict) -> dict:
     """``fmu_paths`` with the file of the scenario's OpenSees structure, if it has one: the
-    ``OpenSeesStructure.fmu`` carrying its script (built once per process, backends that run
-    FMUs), else the script itself (the direct backend reads it).
+    ``OpenSeesStructure.fmu`` carrying its script and its ``[structure.opensees_parameters]``
+    (built once per process for each, backends that run FMUs), else the script itself (the
+    direct backend reads it), or with parameters a ``.json`` of the FMU's build options
+    (:class:`cosim.master.backends.direct.DirectOpenSeesStructure`).
 
     Parameters
     ----------
@@ -234,16 +237,44 @@ def with_structure_files(s: sc.Scenario, fmu_paths: dict) -> dict:
     if script is None:
         return fmu_paths
     paths = dict(fmu_paths or {})
+    parameters = s.structure.opensees_parameters
     if backends.get(s.simulation.backend).runs_fmus:
-        paths["OpenSeesStructure"] = opensees_fmu(script, s.structure.stories)
+        paths["OpenSeesStructure"] = opensees_fmu(script, s.structure.stories, parameters)
+    elif parameters:
+        paths["OpenSeesStructure"] = _opensees_options(str(script), _canonical(parameters))
     else:
         paths["OpenSeesStructure"] = script
     return paths
 
 
-def opensees_fmu(script: Path, n_stories: int) -> Path:
-    """``OpenSeesStructure.fmu`` carrying ``script``, built once per process for each script
-    content and N (into a folder removed when the process ends).
+def _canonical(parameters) -> str:
+    """The parameters as canonical JSON (a cache key; lists for tuples)."""
+    return json.dumps({str(k): list(v) if isinstance(v, (list, tuple)) else v for k, v in (parameters or {}).items()},
+                      sort_keys=True)
+
+
+def _process_folder(prefix: str) -> Path:
+    """A new temporary folder, removed when the process ends."""
+    import atexit
+    import shutil
+
+    folder = tempfile.mkdtemp(prefix=prefix)
+    atexit.register(shutil.rmtree, folder, True)
+    return Path(folder)
+
+
+@functools.lru_cache(maxsize=256)
+def _opensees_options(script: str, parameters: str) -> Path:
+    """The build options of an OpenSees structure as a ``.json`` file (the direct backend's model file)."""
+    path = _process_folder("mrcosim_opensees_options_") / "build_options.json"
+    path.write_text(json.dumps({"opensees_script": script, "opensees_parameters": json.loads(parameters)}),
+                    encoding="utf-8")
+    return path
+
+
+def opensees_fmu(script: Path, n_stories: int, parameters: Optional[dict] = None) -> Path:
+    """``OpenSeesStructure.fmu`` carrying ``script`` and its ``PARAMETERS``, built once per
+    process for each script content, N and parameters (into a folder removed when the process ends).
 
     Parameters
     ----------
@@ -251,6 +282,8 @@ def opensees_fmu(script: Path, n_stories: int) -> Path:
         The model script.
     n_stories : int
         Floors.
+    parameters : dict, optional
+        The script's ``PARAMETERS`` (``[structure.opensees_parameters]``).
 
     Returns
     -------
@@ -258,20 +291,17 @@ def opensees_fmu(script: Path, n_stories: int) -> Path:
     """
     import hashlib
 
-    digest = hashlib.sha256(Path(script).read_bytes()).hexdigest()
-    return _opensees_fmu(str(Path(script).resolve()), digest, int(n_stories))
+    canonical = _canonical(parameters)
+    digest = hashlib.sha256(Path(script).read_bytes() + canonical.encode()).hexdigest()
+    return _opensees_fmu(str(Path(script).resolve()), digest, int(n_stories), canonical)
 
 
-@functools.lru_cache(maxsize=16)
-def _opensees_fmu(script: str, digest: str, n_stories: int) -> Path:
-    import atexit
-    import shutil
-
+@functools.lru_cache(maxsize=64)
+def _opensees_fmu(script: str, digest: str, n_stories: int, parameters: str) -> Path:
     from .builds import build as fmu_build
 
-    folder = tempfile.mkdtemp(prefix="mrcosim_opensees_fmu_")
-    atexit.register(shutil.rmtree, folder, True)
-    return fmu_build.build_opensees_fmu(script, Path(folder) / digest[:16], n_stories=n_stories)
+    return fmu_build.build_opensees_fmu(script, _process_folder("mrcosim_opensees_fmu_") / digest[:16],
+                                        n_stories=n_stories, parameters=json.loads(parameters))
 
 
 def simulation(s: sc.Scenario, fmu_paths: dict, motion=None) -> tuple:
@@ -573,7 +603,7 @@ def yield_drift_of(s: sc.Scenario):
         return None
     from .buildings import opensees as osb
 
-    return osb.script_model(script, s.structure.stories).yield_drift_m
+    return osb.script_model(script, s.structure.stories, s.structure.opensees_parameters).yield_drift_m
 
 
 def nonlinear_summary(s: sc.Scenario, summary: dict, time_s, drift_m) -> dict:

@@ -281,10 +281,11 @@ class OpenSeesScriptModel:
     yield_drift_m: Optional[tuple]
 
 
-def script_model(script, n_stories: Optional[int] = None) -> OpenSeesScriptModel:
+def script_model(script, n_stories: Optional[int] = None, parameters=None) -> OpenSeesScriptModel:
     """Run a model script (docs/opensees.md) once and read its floor model; the domain is wiped after.
 
-    Cached by the script's path, size and modification time: a study checks one scenario many times.
+    Cached by the script's path, size and modification time and the parameters: a study checks
+    one scenario many times.
 
     Parameters
     ----------
@@ -292,6 +293,9 @@ def script_model(script, n_stories: Optional[int] = None) -> OpenSeesScriptModel
         The openseespy model script.
     n_stories : int, optional
         The number of floors the script must have.
+    parameters : mapping, optional
+        The script's ``PARAMETERS`` (name -> a number or a sequence of numbers); each must be
+        read by the script.
 
     Returns
     -------
@@ -301,7 +305,8 @@ def script_model(script, n_stories: Optional[int] = None) -> OpenSeesScriptModel
     ------
     ValueError
         One line naming the script: the script raises, breaks the convention, has another number
-        of floors, or a bad ``YIELD_DRIFT_M``; or another OpenSees model is open in this process.
+        of floors, or a bad ``YIELD_DRIFT_M``, or does not read a parameter; or another OpenSees
+        model is open in this process.
     ImportError
         openseespy is missing (the message names the extra).
     """
@@ -312,15 +317,17 @@ def script_model(script, n_stories: Optional[int] = None) -> OpenSeesScriptModel
         stat = path.stat()
     except OSError:
         raise ValueError(f"{path}: no such OpenSees model script") from None
-    return _script_model(str(path), stat.st_size, stat.st_mtime_ns, n_stories)
+    frozen = tuple(sorted((str(k), tuple(v) if isinstance(v, (list, tuple)) else v)
+                          for k, v in dict(parameters or {}).items()))
+    return _script_model(str(path), stat.st_size, stat.st_mtime_ns, n_stories, frozen)
 
 
 @functools.lru_cache(maxsize=32)
-def _script_model(path: str, _size: int, _mtime: int, n_stories: Optional[int]) -> OpenSeesScriptModel:
+def _script_model(path: str, _size: int, _mtime: int, n_stories: Optional[int], parameters: tuple) -> OpenSeesScriptModel:
     from fmus.structure import opensees_frame as osf
 
     try:
-        frame = osf.OpenSeesFrame(path, n_stories=n_stories)
+        frame = osf.OpenSeesFrame(path, n_stories=n_stories, parameters=dict(parameters))
     except ModuleNotFoundError as exc:
         raise ImportError(str(exc)) from None
     except RuntimeError as exc:  # another model open in this process

@@ -207,7 +207,8 @@ def build_fmu(model_name: str, out_dir: Path | str = DEFAULT_OUT_DIR, n_stories:
     return Path(fmu)
 
 
-def build_opensees_fmu(script: Path | str, out_dir: Path | str = DEFAULT_OUT_DIR, n_stories: int = 3) -> Path:
+def build_opensees_fmu(script: Path | str, out_dir: Path | str = DEFAULT_OUT_DIR, n_stories: int = 3,
+                       parameters: Optional[dict] = None) -> Path:
     """Build ``OpenSeesStructure.fmu`` carrying the openseespy model ``script`` in its resources.
 
     Parameters
@@ -218,6 +219,9 @@ def build_opensees_fmu(script: Path | str, out_dir: Path | str = DEFAULT_OUT_DIR
         Destination folder (created if missing).
     n_stories : int
         The script's floors (``len(FLOOR_NODES)``), fixed in the FMU; checked when it is initialised.
+    parameters : dict, optional
+        The script's ``PARAMETERS`` (name -> a number or a sequence of numbers), fixed in the FMU
+        (``opensees_parameters`` in ``resources/build_options.json``).
 
     Returns
     -------
@@ -231,7 +235,9 @@ def build_opensees_fmu(script: Path | str, out_dir: Path | str = DEFAULT_OUT_DIR
         raise ValueError(f"opensees_script = {str(script)!r}: must be a Python (openseespy) script, *.py")
     return build_fmu("OpenSeesStructure", out_dir, n_stories,
                      extra_resources={script.name: script.read_text(encoding="utf-8")},
-                     build_options={"opensees_script": script.name})
+                     build_options={"opensees_script": script.name,
+                                    "opensees_parameters": {str(k): list(v) if isinstance(v, (list, tuple)) else v
+                                                            for k, v in (parameters or {}).items()}})
 
 
 def build_all(out_dir: Path | str = DEFAULT_OUT_DIR, n_stories: int = 3,

@@ -36,6 +36,8 @@ Example (all keys, with their defaults)::
                                 # scenario file: the structure is that OpenSees model (linear or
                                 # not), backends fmu and direct; stories = len(FLOOR_NODES)
     opensees_substeps = 1       # (d): analysis steps per communication step
+    [structure.opensees_parameters]  # (d): the script's PARAMETERS, name = a number or a list of
+                                # numbers (only names the script reads): yield_drift_m = [...]
 
     [damper]
     enabled = true              # false: the uncontrolled structure (no damper, no controller)
@@ -181,6 +183,9 @@ class Structure:
         structure is that model (``OpenSeesStructure``); empty: a linear building.
     opensees_substeps : int
         With ``opensees_script``: OpenSees analysis steps per communication step.
+    opensees_parameters : dict
+        With ``opensees_script``: the script's ``PARAMETERS``, name -> a number or a tuple of
+        numbers (each a name the script reads).
     """
     stories: int = 3
     masses_kg: tuple = ()
@@ -194,6 +199,7 @@ class Structure:
     rayleigh_modes: tuple = ()
     opensees_script: str = ""
     opensees_substeps: int = 1
+    opensees_parameters: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -387,6 +393,8 @@ def _typed(where, key, value, default):
             if isinstance(v, bool) or not isinstance(v, int):
                 raise _fail(where, key, value, "expected a list of integers")
         return tuple(value)
+    if key == "opensees_parameters":
+        return _opensees_parameters(where, value)
     if key == "story_parameters":
         if not isinstance(value, dict):
             raise _fail(where, key, value, 'expected tables [story_parameters."j"] of name = value')
@@ -411,6 +419,22 @@ def _typed(where, key, value, default):
                 raise _fail(where, f"{key}.{k}", v, "expected a finite number")
         return dict(value)
     raise AssertionError(f"unhandled default type for {key}")  # pragma: no cover
+
+
+def _opensees_parameters(where, value) -> dict:
+    """``[structure.opensees_parameters]``: name -> a finite number or a non-empty list of them
+    (a list as a tuple)."""
+    if not isinstance(value, dict):
+        raise _fail(where, "opensees_parameters", value, "expected a table of name = a number or a list of numbers")
+    out = {}
+    for name, v in value.items():
+        items = v if isinstance(v, list) else [v]
+        if not items or not all(not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x)
+                                for x in items):
+            raise _fail(where, f"opensees_parameters.{name}", v, "expected a finite number or a non-empty list of "
+                        "finite numbers")
+        out[name] = tuple(float(x) for x in v) if isinstance(v, list) else float(v)
+    return out
 
 
 def _section(where: str, cls, table) -> Any:
@@ -474,6 +498,9 @@ def validate(s: Scenario, origin: str = "scenario") -> Scenario:
         raise _fail(w, "opensees_substeps", st.opensees_substeps, "must be an integer >= 1")
     if st.opensees_substeps != 1 and not st.opensees_script:
         raise _fail(w, "opensees_substeps", st.opensees_substeps, "goes with opensees_script (an OpenSees model)")
+    if st.opensees_parameters and not st.opensees_script:
+        raise _fail(w, "opensees_parameters", dict(st.opensees_parameters), "goes with opensees_script (the "
+                    "PARAMETERS of an OpenSees model script)")
     if ways == ["opensees_script"]:
         _check_opensees(s, w)
     rayleigh = bool(st.rayleigh_modes) or st.rayleigh_damping_ratio != 0.0
@@ -645,9 +672,14 @@ def _check_opensees(s: Scenario, w: str) -> None:
                     f"{s.simulation.backend!r} (the compiled loop is the linear structure's exact step in C; an "
                     "OpenSees model is stepped by OpenSees)")
     from ..buildings import opensees as osb
+    from fmus.structure.opensees_frame import OpenSeesParameterError
 
     try:
-        osb.script_model(path, st.stories)
+        osb.script_model(path, st.stories, st.opensees_parameters)
+    except OpenSeesParameterError as exc:
+        value = st.opensees_parameters[exc.name]
+        raise _fail(w, f"opensees_parameters.{exc.name}", list(value) if isinstance(value, tuple) else value,
+                    f"a name the script {path.name} reads ({', '.join(exc.reads) or 'none'})") from None
     except (ValueError, ImportError) as exc:
         raise ScenarioError(f"{w}: opensees_script = {st.opensees_script!r}: {exc}") from None
 
@@ -985,7 +1017,7 @@ def structure_matrices(s: Scenario):
     if st.opensees_script:
         from ..buildings import opensees as osb
 
-        fm = osb.script_model(opensees_script_path(s), st.stories).matrices
+        fm = osb.script_model(opensees_script_path(s), st.stories, st.opensees_parameters).matrices
         return sfm.BuildingMatrices(fm.M, fm.K, fm.C)
     if st.matrices_file:
         path = Path(s.base_dir) / st.matrices_file

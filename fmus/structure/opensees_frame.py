@@ -32,6 +32,8 @@ say how the model meets the co-simulation:
     (gamma = 1/2, beta = 1/4).
 
 The script may read ``PARAMETERS`` (a dict, empty unless the caller gives one) to vary the model.
+A parameter given that the script does not read (by ``PARAMETERS[name]``, ``.get(name)``, ``in``
+or by going over its keys) is refused: a misspelt name would otherwise change nothing.
 Anything the script did before (a gravity analysis, ``loadConst``) is kept; its analysis objects
 are replaced by ``setup_analysis``.
 
@@ -76,7 +78,7 @@ from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
-__all__ = ["OpenSeesFrame", "OpenSeesScriptError", "OpenSeesStepError", "import_opensees", "output_names",
+__all__ = ["OpenSeesFrame", "OpenSeesParameterError", "OpenSeesScriptError", "OpenSeesStepError", "import_opensees", "output_names",
            "EXTRA_HINT"]
 
 #: how to get openseespy (the project's optional extra)
@@ -93,8 +95,59 @@ class OpenSeesScriptError(ValueError):
     """The model script raised, or breaks the convention (the message names the file)."""
 
 
+class OpenSeesParameterError(OpenSeesScriptError):
+    """A parameter given in ``PARAMETERS`` that the script does not read.
+
+    Parameters
+    ----------
+    message : str
+        The one-line message (names the file).
+    name : str
+        The parameter.
+    reads : list of str
+        The names the script reads.
+    """
+
+    def __init__(self, message: str, name: str, reads: list):
+        super().__init__(message)
+        self.name = name
+        self.reads = reads
+
+
 class OpenSeesStepError(RuntimeError):
     """A step that OpenSees could not complete (the message has the time and OpenSees' text)."""
+
+
+class _ReadParameters(dict):
+    """The script's ``PARAMETERS``: a dict that records the names the script reads."""
+
+    def __init__(self, values):
+        super().__init__(values)
+        self.read = set()
+
+    def __getitem__(self, name):
+        self.read.add(name)
+        return super().__getitem__(name)
+
+    def get(self, name, default=None):
+        self.read.add(name)
+        return super().get(name, default)
+
+    def __contains__(self, name):
+        self.read.add(name)
+        return super().__contains__(name)
+
+    def __iter__(self):
+        self.read.update(super().keys())
+        return super().__iter__()
+
+    def keys(self):
+        self.read.update(super().keys())
+        return super().keys()
+
+    def items(self):
+        self.read.update(super().keys())
+        return super().items()
 
 
 def import_opensees():
@@ -201,8 +254,9 @@ class OpenSeesFrame:
         ops = self.ops
         ops.wipe()
         ops.logFile(self._log_path, "-noEcho")
+        given = _ReadParameters(parameters)
         try:
-            names = runpy.run_path(str(self.script), init_globals={"PARAMETERS": parameters})
+            names = runpy.run_path(str(self.script), init_globals={"PARAMETERS": given})
         except SystemExit as exc:
             raise self._fail(f"the script exited (SystemExit {exc.code!r})") from None
         except Exception as exc:
@@ -210,6 +264,11 @@ class OpenSeesFrame:
             where = f"line {line}: " if line is not None else ""
             text = str(exc).strip() or type(exc).__name__
             raise self._fail(f"{where}the script raised {type(exc).__name__}: {text}{self._new_log()}") from None
+        unread = sorted(set(parameters) - given.read)
+        if unread:
+            reads = sorted(given.read)
+            raise OpenSeesParameterError(f"{self.script}: PARAMETERS {unread[0]!r} = {parameters[unread[0]]!r}: the "
+                                         f"script does not read it (it reads {reads or 'none'})", unread[0], reads)
         existing = set(ops.getNodeTags())
         floors = names.get("FLOOR_NODES")
         if floors is None:

@@ -2,7 +2,8 @@
 
 The model script and N are fixed when the FMU is built (``cosim.builds.build.build_opensees_fmu``): the
 script is carried in the FMU's resources and named in ``resources/build_options.json``
-(``opensees_script``). Variables are those of the linear structure FMU (issue 23 names):
+(``opensees_script``), with the script's ``PARAMETERS`` (``opensees_parameters``, fixed when
+built: a model with other parameters is another FMU). Variables are those of the linear structure FMU (issue 23 names):
 inputs ``ground_acceleration``, ``damper_force[i]``; outputs ``displacement[i]``, ``velocity[i]``,
 ``absolute_acceleration[i]``, ``drift[i]``, ``drift_velocity[i]``. The FMU needs openseespy in the
 host's Python (``pip install 'mr-cosim[opensees]'``); openseespy keeps one model per process, so
@@ -79,6 +80,7 @@ class OpenSeesStructure(StructureOutputs, Fmi2Slave):
         self.n_stories = n = int(options.get("n_stories", 3))
         script = options.get("opensees_script", "")
         self.script = Path(resources) / script if resources and script else None
+        self.parameters = dict(options.get("opensees_parameters", {}))
         self.table = variable_table(n)
         # outputs: StructureOutputs (osf.output_names order)
         self.w = fmi.Wiring(self, self.table, **self._output_wiring(self.table))
@@ -96,7 +98,7 @@ class OpenSeesStructure(StructureOutputs, Fmi2Slave):
                 raise ValueError(f"the model script {self.script} is not in the FMU's resources")
             try:
                 self.frame = osf.OpenSeesFrame(self.script, substeps=self.w.values[self._substeps],
-                                               n_stories=self.n_stories)
+                                               parameters=self.parameters, n_stories=self.n_stories)
             except RuntimeError as exc:  # another OpenSees model in this process: a bad setup, one line
                 raise ValueError(str(exc)) from None
             except ModuleNotFoundError as exc:

@@ -72,6 +72,89 @@ def test_the_script_is_relative_to_the_scenario_file(tmp_path):
     np.testing.assert_array_equal(sc.structure_matrices(s).K, sc.structure_matrices(sc.Scenario()).K)
 
 
+@pytest.mark.parametrize("structure, key, expected", [
+    ('opensees_parameters = {yield_drift = 0.001}', "opensees_parameters.yield_drift",
+     "a name the script dyke1996_bilinear.py reads (post_yield_ratio, yield_drift_m)"),
+    ('opensees_parameters = {yield_drift_m = "a"}', "opensees_parameters.yield_drift_m",
+     "expected a finite number or a non-empty list of finite numbers"),
+    ('opensees_parameters = {yield_drift_m = []}', "opensees_parameters.yield_drift_m", "a non-empty list"),
+    ('opensees_parameters = 2.0', "opensees_parameters", "expected a table"),
+    ('opensees_parameters = {yield_drift_m = [0.001, 0.001]}', "opensees_script",
+     "YIELD_DRIFT_M = (0.001, 0.001): must be 3 finite values > 0"),
+])
+def test_bad_opensees_parameters_are_one_line_naming_file_key_value_and_rule(tmp_path, structure, key, expected):
+    path = scenario_file(tmp_path, f'opensees_script = "{DATA / "dyke1996_bilinear.py"}"\n{structure}')
+    with pytest.raises(sc.ScenarioError) as info:
+        sc.load(path)
+    text = str(info.value)
+    assert "\n" not in text and text.startswith(f"{path} [structure]: {key}") and expected in text
+
+
+def test_opensees_parameters_go_with_a_script(tmp_path):
+    path = scenario_file(tmp_path, "[structure.opensees_parameters]\nyield_drift_m = 0.001")
+    with pytest.raises(sc.ScenarioError, match=r"\[structure\]: opensees_parameters = \{'yield_drift_m': 0.001\}: "
+                       "goes with opensees_script"):
+        sc.load(path)
+
+
+def test_the_nominal_model_is_the_scripts_with_the_scenarios_parameters(tmp_path):
+    # a copy of the elastic Dyke frame whose floor mass is a parameter: the controllers' nominal
+    # model (the script's floor model) must be the published matrices with M scaled, C and K kept
+    text = (DATA / "dyke1996_elastic.py").read_text(encoding="utf-8")
+    assert "\nMASS_KG = 98.3\n" in text
+    write(tmp_path / "frame.py", text.replace("\nMASS_KG = 98.3\n", '\nMASS_KG = PARAMETERS.get("mass_kg", 98.3)\n'))
+    s = sc.load(scenario_file(tmp_path, 'opensees_script = "frame.py"\nopensees_parameters = {mass_kg = 196.6}'))
+    assert s.structure.opensees_parameters == {"mass_kg": 196.6}
+    m, published = sc.structure_matrices(s), sc.structure_matrices(sc.Scenario())
+    np.testing.assert_array_equal(m.M, 2 * published.M)
+    np.testing.assert_array_equal(m.K, published.K)
+    from fmus.structure import shear_frame_fmu
+
+    want = shear_frame_fmu.matrix_parameters(m)
+    controller = ex.instance_parameters(s)["controller"]
+    assert {k: controller[f"nominal.{k}"] for k in want} == want
+
+
+def bilinear_with(yield_drift_m, tmp_path):
+    """The bilinear Dyke frame given ``yield_drift_m`` two ways: as a parameter of the shipped
+    script, and as a copy of the script with that value as its default (the independent reference)."""
+    text = (DATA / "dyke1996_bilinear.py").read_text(encoding="utf-8")
+    default = "(6.7e-3, 3.8e-3, 2.4e-3)"
+    assert text.count(default) == 1
+    write(tmp_path / "fixed.py", text.replace(default, repr(tuple(yield_drift_m))))
+    changes = dict(simulation={"duration_s": 1.5}, damper={"stories": (1, 3)})
+    base = shipped("opensees_nonlinear", **changes)
+    given = sc.validate(base.replace(structure={"opensees_parameters": {"yield_drift_m": tuple(yield_drift_m)}}))
+    fixed = sc.validate(base.replace(structure={"opensees_script": str(tmp_path / "fixed.py")}))
+    return base, given, fixed
+
+
+def test_the_parameters_reach_the_script_on_the_direct_and_the_fmu_backends(tmp_path):
+    dy = (1.5e-3, 1.2e-3, 0.4e-3)  # below the controlled frame's peak drifts (2.1, 1.9, 0.54 mm): it yields
+    base, given, fixed = bilinear_with(dy, tmp_path)
+    names = ("structure.absolute_acceleration[3]", "structure.drift[1]", "damper_1.force")
+    runs = {}
+    for label, s, backend in (("base", base, "direct"), ("given", given, "direct"), ("fixed", fixed, "direct"),
+                              ("given-fmu", given, "fmu")):
+        if backend == "fmu":
+            with ex.fmu_folder(3) as paths:
+                runs[label] = ex.run_scenario(s, paths)
+        else:
+            runs[label] = ex.run_scenario(s.replace(simulation={"backend": backend}), {})
+    for name in names:  # the parameter is the script's value, on both backends
+        want = np.asarray(runs["fixed"][0][name])
+        np.testing.assert_array_equal(np.asarray(runs["given"][0][name]), want)
+        np.testing.assert_array_equal(np.asarray(runs["given-fmu"][0][name]), want)
+    assert runs["given-fmu"][0].info["backend"] == "fmu"
+    # and it changes the response: the frame yields earlier
+    assert np.max(np.abs(np.asarray(runs["given"][0]["structure.drift[1]"])
+                         - np.asarray(runs["base"][0]["structure.drift[1]"]))) > 1e-4
+    summary = ex.run_summary(given, runs["given"][1])
+    assert summary["yield_drift_m"] == list(dy)  # the script's YIELD_DRIFT_M in the run's metrics
+    np.testing.assert_allclose(summary["peak_ductility"], nc.ductility(runs["given"][1].drift_m, np.array(dy)),
+                               rtol=1e-15)
+
+
 def shipped(name, **changes):
     s = sc.load(name)
     return sc.validate(s.replace(**changes), name) if changes else s

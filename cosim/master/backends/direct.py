@@ -712,8 +712,10 @@ class DirectOpenSeesStructure(DirectStructure):
     """OpenSeesStructure.fmu semantics on :class:`fmus.structure.opensees_frame.OpenSeesFrame`.
 
     The model script is the system's file of the model (``fmu_paths["OpenSeesStructure"]``): the
-    ``.py`` script itself, or an ``OpenSeesStructure.fmu``, whose script is read from its
-    resources. Outputs come from one ``OpenSeesFrame.outputs(forces)`` call
+    ``.py`` script itself, an ``OpenSeesStructure.fmu``, whose script and ``PARAMETERS`` are read
+    from its resources, or a ``.json`` file of the FMU's build options (``opensees_script``, an
+    absolute path, and ``opensees_parameters``: :func:`cosim.runs.with_structure_files` writes
+    one for a script with parameters). Outputs come from one ``OpenSeesFrame.outputs(forces)`` call
     (:class:`DirectStructure`). :meth:`free` releases the process's OpenSees model.
 
     Parameters
@@ -725,7 +727,7 @@ class DirectOpenSeesStructure(DirectStructure):
     clock : list, optional
         One element: the master's current communication time.
     model_file : str or Path, optional
-        The script, or the FMU carrying it.
+        The script, the FMU carrying it, or the ``.json`` of its build options.
     """
 
     model = "OpenSeesStructure"
@@ -741,7 +743,8 @@ class DirectOpenSeesStructure(DirectStructure):
         self._model_file = model_file
         self._tmp = None
 
-    def _script(self):
+    def _script(self) -> tuple:
+        """``(script, parameters)`` of the model file."""
         import json
         import tempfile
         import zipfile
@@ -750,14 +753,18 @@ class DirectOpenSeesStructure(DirectStructure):
         if self._model_file is None:
             raise ValueError("no model script: give fmu_paths['OpenSeesStructure'] (the .py script or the .fmu)")
         path = Path(self._model_file)
+        if path.suffix == ".json":
+            options = json.loads(path.read_text(encoding="utf-8"))
+            return Path(options["opensees_script"]), dict(options.get("opensees_parameters", {}))
         if path.suffix != ".fmu":
-            return path
+            return path, {}
         with zipfile.ZipFile(path) as z:
-            name = json.loads(z.read("resources/build_options.json")).get("opensees_script", "")
+            options = json.loads(z.read("resources/build_options.json"))
+            name = options.get("opensees_script", "")
             self._tmp = tempfile.TemporaryDirectory(prefix="mr_cosim_opensees_")
             script = Path(self._tmp.name) / name
             script.write_bytes(z.read(f"resources/{name}"))
-        return script
+        return script, dict(options.get("opensees_parameters", {}))
 
     def _build(self) -> None:
         from fmus.structure import opensees_frame as osf
@@ -765,8 +772,10 @@ class DirectOpenSeesStructure(DirectStructure):
         substeps = self._param_values["substeps"]
         if substeps < 1:
             raise ValueError(f"substeps = {substeps!r}: must be an integer >= 1")
+        script, parameters = self._script()
         try:
-            self.frame = osf.OpenSeesFrame(self._script(), substeps=substeps, n_stories=self.n_stories)
+            self.frame = osf.OpenSeesFrame(script, substeps=substeps, parameters=parameters,
+                                           n_stories=self.n_stories)
         except (RuntimeError, ModuleNotFoundError) as exc:  # one line, as the FMU's
             raise ValueError(str(exc)) from None
         self._dirty = True
