@@ -285,3 +285,60 @@ def test_every_strategy_runs_on_the_asce_frame(tmp_path):
     for c in report["cases"]:
         assert c.result.time[-1] == pytest.approx(1.0, abs=1e-12)
         assert np.all(np.isfinite(c.response.abs_accel_m_per_s2)) and "residual_drift_m" in c.summary
+
+
+def opensees_base(tmp_path, parameters='yield_drift_m = [6.7e-3, 3.8e-3, 2.4e-3]') -> Path:
+    """A short copy of opensees_nonlinear (1.2 s: the record x2's largest drifts are in it) whose
+    [structure.opensees_parameters] give the nominal yield drifts (the script's own defaults)."""
+    text = (Path(cosim.__file__).parent / "data" / "scenarios" / "opensees_nonlinear.toml").read_text(encoding="utf-8")
+    text = text.replace('"../opensees/dyke1996_bilinear.py"', repr(str(DATA / "dyke1996_bilinear.py")))
+    text = text.replace("duration_s = 9.236", "duration_s = 1.2")
+    return write(tmp_path / "base.toml", f"{text}\n[structure.opensees_parameters]\n{parameters}\n")
+
+
+def test_an_ensemble_scatters_the_scripts_parameters_and_its_rows_are_single_runs(tmp_path):
+    from cosim import metrics
+
+    opensees_base(tmp_path)
+    spec = ensemble.load_spec(write(tmp_path / "e.toml", (
+        'samples = 2\nseed = 7\nstrategies = ["uncontrolled", "passive-vmax"]\nscenario = "base.toml"\n'
+        "duration_s = 1.2\n[structure]\ndistribution = \"uniform\"\n[structure.opensees_parameters]\n"
+        'yield_drift_m = 0.5\n[[motion]]\nlabel = "El Centro x2"\nsource = "elcentro"\namplitude_scale = 2.0\n')))
+    assert spec.resolved_backend() == "direct" and spec.opensees_scatter == (("yield_drift_m", 0.5),)
+    nominal = np.array([6.7e-3, 3.8e-3, 2.4e-3])
+    drawn = []
+    for i in range(2):
+        row = ensemble.run_sample(spec, i, {})
+        dy = np.array(row["parameters"]["structure.opensees_parameters.yield_drift_m"])
+        factor = dy[0] / nominal[0]
+        # one factor of the uniform scatter, 1 +- 0.5, on every story's value
+        assert 0.5 < factor < 1.5 and np.allclose(dy / nominal, factor, rtol=1e-15, atol=0)
+        drawn.append(dy)
+        # the row is a single run of a scenario with those parameters and the drawn motion level
+        level = row["parameters"]["motion.amplitude_scale"]
+        single = sc.load(tmp_path / "base.toml")
+        single = sc.validate(single.replace(structure={"opensees_parameters": {"yield_drift_m": tuple(dy)}},
+                                            ground_motion={"amplitude_scale": level}, simulation={"backend": "direct"}))
+        cases = {key: changes for key, _, changes in ex.COMPARE_CASES}
+        for key in ("uncontrolled", "passive-vmax"):
+            _, resp = ex.run_scenario(ex.case_scenario(single, cases[key]), {})
+            want = metrics.summary(resp)
+            for name in ("peak_drift_m", "peak_abs_accel_m_per_s2", "rms_abs_accel_m_per_s2"):
+                np.testing.assert_array_equal(row["results"][key][name], want[name], err_msg=f"{i} {key} {name}")
+    assert not np.array_equal(drawn[0], drawn[1])
+
+
+@pytest.mark.parametrize("scenario, table, expected", [
+    ("base.toml", "post_yield_ratio = 0.1", "opensees_parameters.post_yield_ratio = 0.1: the base scenario "
+     "'base.toml' gives no post_yield_ratio (its [structure.opensees_parameters] has ['yield_drift_m'])"),
+    ("base.toml", "yield_drift_m = 1.5", "opensees_parameters.yield_drift_m = 1.5: must be in [0, 1) for a uniform scatter"),
+    ("default", "yield_drift_m = 0.1", "scatters an OpenSees script's parameters; scenario = 'default' is not an "
+     "OpenSees model"),
+])
+def test_a_bad_opensees_parameter_scatter_is_one_line(tmp_path, scenario, table, expected):
+    opensees_base(tmp_path)
+    path = write(tmp_path / "e.toml", f'samples = 1\nscenario = "{scenario}"\n[structure.opensees_parameters]\n{table}\n')
+    with pytest.raises(ensemble.EnsembleError) as info:
+        ensemble.load_spec(path)
+    text = str(info.value)
+    assert "\n" not in text and text.startswith(f"{path} [structure]: ") and expected in text

@@ -3,7 +3,8 @@
 ``mr-cosim ensemble SPEC.toml`` runs many *samples*. A sample is one sampled plant (story
 masses, stiffnesses and damping of a shear frame scattered around the nominal structure; for a
 building given by its matrices, M, K and C scaled floor by floor, ``A' = D A D`` with ``D =
-diag(sqrt(f_i))``, which keeps them symmetric and definite; the plant damper's parameters
+diag(sqrt(f_i))``, which keeps them symmetric and definite; for an OpenSees model, the
+parameters of its script, ``[structure.opensees_parameters]``; the plant damper's parameters
 scattered around their preset) and one sampled ground motion, and it
 is run for every strategy of the spec: on the compiled closed loop (a chunk of samples per Dask
 task, one batch call each) or through the three FMUs (a sample per task), as ``backend`` says.
@@ -35,6 +36,10 @@ Spec file (TOML, every key below; unknown keys and bad values are one-line
     masses = 0.3
     stiffnesses = 0.3
     damping = 0.3
+    [structure.opensees_parameters]  # an OpenSees base scenario (opensees_script; then none of
+    yield_stress_scale = 0.2    # the three above): relative scatter of a script parameter, one
+                                # factor per sample (a list: every entry times it), around the
+                                # value the base scenario's [structure.opensees_parameters] gives
 
     [damper]
     plant = "spencer1997"       # the plant damper preset: "spencer1997" (Bouc-Wen: model

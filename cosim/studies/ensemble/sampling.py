@@ -39,7 +39,9 @@ def sample_parameters(spec: EnsembleSpec, sample_id: int) -> dict:
     """The sampled plant and motion of sample ``sample_id``, from ``default_rng([seed, id])``.
 
     Returns ``{"motion": label, "parameters": {name: value}, "scenario_changes": {...}}`` with
-    FMU names (``structure.mass[1]``, ``damper.boucwen.c0a``) and ``motion.amplitude_scale`` or
+    FMU names (``structure.mass[1]``, ``damper.boucwen.c0a``), an OpenSees script's scattered
+    parameters (``structure.opensees_parameters.yield_stress_scale``: a number, or a list for a
+    list, every entry times the one factor) and ``motion.amplitude_scale`` or
     ``motion.rms_m_per_s2``, ``motion.seed``.
 
     Parameters
@@ -56,8 +58,15 @@ def sample_parameters(spec: EnsembleSpec, sample_id: int) -> dict:
     rng = np.random.default_rng([spec.seed, sample_id])
     n = spec.base.structure.stories
     params, structure = {}, {}
-    if spec.base.structure.opensees_script:  # the model is its script: not scattered (spec_from_dict)
-        pass
+    if spec.base.structure.opensees_script:  # the model is its script: its parameters are scattered
+        given = dict(spec.base.structure.opensees_parameters)
+        for name, r in spec.opensees_scatter:  # one draw each, by name
+            f = _factors(rng, 1, r, spec.structure_distribution)[0]
+            v = given[name]
+            given[name] = tuple(float(x * f) for x in v) if isinstance(v, tuple) else float(v * f)
+            params[f"structure.opensees_parameters.{name}"] = list(given[name]) if isinstance(v, tuple) else given[name]
+        if spec.opensees_scatter:
+            structure["opensees_parameters"] = given
     elif _is_shear_frame(spec.base):
         nominal = ex.structure_params(spec.base)
         for (key, fmu_name, field), r in zip(STRUCTURE_KEYS, spec.structure_scatter):

@@ -180,6 +180,10 @@ class EnsembleSpec:
         The base scenario and the name it was given by.
     structure_distribution, structure_scatter, plant, damper_distribution, damper_scatter
         How the plant is sampled (module docstring).
+    opensees_scatter : tuple
+        ``((name, relative scatter), ...)``, by name: the OpenSees script's parameters scattered
+        (with ``structure_distribution``) around the base scenario's
+        ``[structure.opensees_parameters]``.
     motions : tuple of MotionFamily
         The motion families.
     origin : str
@@ -200,6 +204,7 @@ class EnsembleSpec:
     damper_scatter: tuple  # ((short name, relative scatter), ...) in the FMU's parameter order
     motions: tuple
     backend: str = "auto"
+    opensees_scatter: tuple = ()
     origin: str = "spec"
 
     def resolved_backend(self) -> str:
@@ -331,12 +336,14 @@ def spec_from_dict(data: dict, origin: str = "spec", name: str = "ensemble", bas
 
     st = data.get("structure", {})
     ws = f"{w} [structure]"
-    _keys(ws, st, {"distribution", "masses", "stiffnesses", "damping"})
+    _keys(ws, st, {"distribution", "masses", "stiffnesses", "damping", "opensees_parameters"})
     st_dist = _string(ws, "distribution", st.get("distribution", "uniform"), DISTRIBUTIONS)
     st_scatter = tuple(_scatter(ws, key, st.get(key, 0.0), st_dist) for key, _, _ in STRUCTURE_KEYS)
     if base.structure.opensees_script and any(st_scatter):
-        raise EnsembleError(f"{ws}: scenario = {base_ref!r} is an OpenSees model (opensees_script): its structure is "
-                            "not scattered here; give no masses, stiffnesses, damping (the damper and the motion are)")
+        raise EnsembleError(f"{ws}: scenario = {base_ref!r} is an OpenSees model (opensees_script): its story values "
+                            "are not scattered; give no masses, stiffnesses, damping (scatter the script's parameters "
+                            "in [structure.opensees_parameters], the damper and the motion)")
+    os_scatter = _opensees_scatter(ws, st.get("opensees_parameters", {}), st_dist, base, base_ref)
 
     dp = data.get("damper", {})
     wd = f"{w} [damper]"
@@ -360,9 +367,30 @@ def spec_from_dict(data: dict, origin: str = "spec", name: str = "ensemble", bas
     spec = EnsembleSpec(name=name, samples=samples, seed=seed, strategies=strategies, base=base,
                         base_name=base_ref, duration_s=duration_s, structure_distribution=st_dist,
                         structure_scatter=st_scatter, plant=plant, damper_distribution=d_dist,
-                        damper_scatter=d_scatter, motions=tuple(motions), backend=backend, origin=origin)
+                        damper_scatter=d_scatter, motions=tuple(motions), backend=backend,
+                        opensees_scatter=os_scatter, origin=origin)
     _check_runnable(spec)
     return spec
+
+
+def _opensees_scatter(where, table, distribution, base, base_ref) -> tuple:
+    """``[structure.opensees_parameters]``: name -> relative scatter of a parameter the base
+    scenario gives (its nominal value; the base's checks made sure the script reads it)."""
+    if not isinstance(table, dict):
+        raise _fail(where, "opensees_parameters", table, "expected a table of name = relative scatter")
+    if table and not base.structure.opensees_script:
+        raise _fail(where, "opensees_parameters", table, f"scatters an OpenSees script's parameters; scenario = "
+                    f"{base_ref!r} is not an OpenSees model (no opensees_script)")
+    nominal = base.structure.opensees_parameters
+    out = []
+    for name in sorted(table):
+        key = f"opensees_parameters.{name}"
+        if name not in nominal:
+            raise _fail(where, key, table[name], f"the base scenario {base_ref!r} gives no {name} (its "
+                        f"[structure.opensees_parameters] has {sorted(nominal) or 'none'}): give the nominal value "
+                        "there, the scatter is relative to it")
+        out.append((name, _scatter(where, key, table[name], distribution)))
+    return tuple(out)
 
 
 def _motion(where, m, base_dir) -> MotionFamily:
