@@ -184,6 +184,35 @@ def test_script_without_floor_nodes(tmp_path):
         osf.OpenSeesFrame(path)
 
 
+ONE_FLOOR = ("ops.model('basic', '-ndm', 1, '-ndf', 1)\nops.node(0, 0.0)\nops.fix(0, 1)\nops.node(1, 0.0)\n"
+             "ops.mass(1, 1.0)\nops.uniaxialMaterial('Elastic', 1, K)\n"
+             "ops.element('zeroLength', 1, 0, 1, '-mat', 1, '-dir', 1)\nFLOOR_NODES = [1]\n")
+
+
+@pytest.mark.parametrize("reads, ok", [
+    ("K = PARAMETERS.get('k', 100.0)\n", True),
+    ("K = PARAMETERS['k'] if 'k' in PARAMETERS else 100.0\n", True),
+    ("K = dict(PARAMETERS).get('k', 100.0)\n", True),  # going over the keys reads them all
+    ("K = PARAMETERS.get('stiffness', 100.0)\n", False),
+    ("K = 100.0\n", False),
+])
+def test_a_parameter_the_script_does_not_read_is_refused(tmp_path, reads, ok):
+    path = write(tmp_path, reads + ONE_FLOOR)
+    if ok:
+        frame = osf.OpenSeesFrame(path, parameters={"k": 400.0})
+        try:  # the value reached the model: K = 400 N/m with m = 1 kg
+            frame.step(0.0, [1.0], 1e-4)
+            # equilibrium of the committed state, m a = -f - K u (the damper load -f on node 1)
+            u = frame.displacement_m[0]
+            assert u < 0 and frame.absolute_acceleration_m_per_s2([1.0])[0] == pytest.approx(-1.0 - 400.0 * u, rel=1e-9)
+        finally:
+            frame.close()
+        return
+    with pytest.raises(osf.OpenSeesParameterError) as info:
+        osf.OpenSeesFrame(path, parameters={"k": 400.0})
+    assert info.value.name == "k" and "the script does not read it" in str(info.value) and "\n" not in str(info.value)
+
+
 def test_damper_node_that_does_not_exist(tmp_path):
     path = write(tmp_path, "ops.model('basic', '-ndm', 1, '-ndf', 1)\nops.node(0, 0.0)\nops.fix(0, 1)\n"
                            "ops.node(1, 0.0)\nops.mass(1, 1.0)\nFLOOR_NODES = [1]\nDAMPER_NODES = {1: (7, 1)}\n")
