@@ -36,6 +36,8 @@ Example (all keys, with their defaults)::
                                 # scenario file: the structure is that OpenSees model (linear or
                                 # not), backends fmu and direct; stories = len(FLOOR_NODES)
     opensees_substeps = 1       # (d): analysis steps per communication step
+    [structure.opensees_parameters]  # (d): the script's PARAMETERS, name = a number or a list of
+                                # numbers (only names the script reads): yield_drift_m = [...]
 
     [damper]
     enabled = true              # false: the uncontrolled structure (no damper, no controller)
@@ -127,6 +129,8 @@ def _typed(where, key, value, default):
             if isinstance(v, bool) or not isinstance(v, int):
                 raise fail(where, key, value, "expected a list of integers")
         return tuple(value)
+    if key == "opensees_parameters":
+        return _opensees_parameters(where, value)
     if key == "story_parameters":
         if not isinstance(value, dict):
             raise fail(where, key, value, 'expected tables [story_parameters."j"] of name = value')
@@ -151,6 +155,22 @@ def _typed(where, key, value, default):
                 raise fail(where, f"{key}.{k}", v, "expected a finite number")
         return dict(value)
     raise AssertionError(f"unhandled default type for {key}")  # pragma: no cover
+
+
+def _opensees_parameters(where, value) -> dict:
+    """``[structure.opensees_parameters]``: name -> a finite number or a non-empty list of them
+    (a list as a tuple)."""
+    if not isinstance(value, dict):
+        raise fail(where, "opensees_parameters", value, "expected a table of name = a number or a list of numbers")
+    out = {}
+    for name, v in value.items():
+        items = v if isinstance(v, list) else [v]
+        if not items or not all(not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x)
+                                for x in items):
+            raise fail(where, f"opensees_parameters.{name}", v, "expected a finite number or a non-empty list of "
+                        "finite numbers")
+        out[name] = tuple(float(x) for x in v) if isinstance(v, list) else float(v)
+    return out
 
 
 def _section(where: str, cls, table) -> Any:
@@ -214,6 +234,9 @@ def validate(s: Scenario, origin: str = "scenario") -> Scenario:
         raise fail(w, "opensees_substeps", st.opensees_substeps, "must be an integer >= 1")
     if st.opensees_substeps != 1 and not st.opensees_script:
         raise fail(w, "opensees_substeps", st.opensees_substeps, "goes with opensees_script (an OpenSees model)")
+    if st.opensees_parameters and not st.opensees_script:
+        raise fail(w, "opensees_parameters", dict(st.opensees_parameters), "goes with opensees_script (the "
+                    "PARAMETERS of an OpenSees model script)")
     if ways == ["opensees_script"]:
         _check_opensees(s, w)
     rayleigh = bool(st.rayleigh_modes) or st.rayleigh_damping_ratio != 0.0
@@ -326,9 +349,14 @@ def _check_opensees(s: Scenario, w: str) -> None:
                     f"{s.simulation.backend!r} (the compiled loop is the linear structure's exact step in C; an "
                     "OpenSees model is stepped by OpenSees)")
     from ..buildings import opensees as osb
+    from fmus.structure.opensees_frame import OpenSeesParameterError
 
     try:
-        osb.script_model(path, st.stories)
+        osb.script_model(path, st.stories, st.opensees_parameters)
+    except OpenSeesParameterError as exc:
+        value = st.opensees_parameters[exc.name]
+        raise fail(w, f"opensees_parameters.{exc.name}", list(value) if isinstance(value, tuple) else value,
+                    f"a name the script {path.name} reads ({', '.join(exc.reads) or 'none'})") from None
     except (ValueError, ImportError) as exc:
         raise ScenarioError(f"{w}: opensees_script = {st.opensees_script!r}: {exc}") from None
 

@@ -238,7 +238,7 @@ def structure_matrices(s: Scenario):
     if st.opensees_script:
         from ..buildings import opensees as osb
 
-        fm = osb.script_model(opensees_script_path(s), st.stories).matrices
+        fm = osb.script_model(opensees_script_path(s), st.stories, st.opensees_parameters).matrices
         return sfm.BuildingMatrices(fm.M, fm.K, fm.C)
     if st.matrices_file:
         path = Path(s.base_dir) / st.matrices_file

@@ -84,6 +84,9 @@ class Structure:
         structure is that model (``OpenSeesStructure``); empty: a linear building.
     opensees_substeps : int
         With ``opensees_script``: OpenSees analysis steps per communication step.
+    opensees_parameters : dict
+        With ``opensees_script``: the script's ``PARAMETERS``, name -> a number or a tuple of
+        numbers (each a name the script reads).
     """
     stories: int = 3
     masses_kg: tuple = ()
@@ -97,6 +100,7 @@ class Structure:
     rayleigh_modes: tuple = ()
     opensees_script: str = ""
     opensees_substeps: int = 1
+    opensees_parameters: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

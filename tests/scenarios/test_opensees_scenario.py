@@ -72,6 +72,89 @@ def test_the_script_is_relative_to_the_scenario_file(tmp_path):
     np.testing.assert_array_equal(sc.structure_matrices(s).K, sc.structure_matrices(sc.Scenario()).K)
 
 
+@pytest.mark.parametrize("structure, key, expected", [
+    ('opensees_parameters = {yield_drift = 0.001}', "opensees_parameters.yield_drift",
+     "a name the script dyke1996_bilinear.py reads (post_yield_ratio, yield_drift_m)"),
+    ('opensees_parameters = {yield_drift_m = "a"}', "opensees_parameters.yield_drift_m",
+     "expected a finite number or a non-empty list of finite numbers"),
+    ('opensees_parameters = {yield_drift_m = []}', "opensees_parameters.yield_drift_m", "a non-empty list"),
+    ('opensees_parameters = 2.0', "opensees_parameters", "expected a table"),
+    ('opensees_parameters = {yield_drift_m = [0.001, 0.001]}', "opensees_script",
+     "YIELD_DRIFT_M = (0.001, 0.001): must be 3 finite values > 0"),
+])
+def test_bad_opensees_parameters_are_one_line_naming_file_key_value_and_rule(tmp_path, structure, key, expected):
+    path = scenario_file(tmp_path, f'opensees_script = "{DATA / "dyke1996_bilinear.py"}"\n{structure}')
+    with pytest.raises(sc.ScenarioError) as info:
+        sc.load(path)
+    text = str(info.value)
+    assert "\n" not in text and text.startswith(f"{path} [structure]: {key}") and expected in text
+
+
+def test_opensees_parameters_go_with_a_script(tmp_path):
+    path = scenario_file(tmp_path, "[structure.opensees_parameters]\nyield_drift_m = 0.001")
+    with pytest.raises(sc.ScenarioError, match=r"\[structure\]: opensees_parameters = \{'yield_drift_m': 0.001\}: "
+                       "goes with opensees_script"):
+        sc.load(path)
+
+
+def test_the_nominal_model_is_the_scripts_with_the_scenarios_parameters(tmp_path):
+    # a copy of the elastic Dyke frame whose floor mass is a parameter: the controllers' nominal
+    # model (the script's floor model) must be the published matrices with M scaled, C and K kept
+    text = (DATA / "dyke1996_elastic.py").read_text(encoding="utf-8")
+    assert "\nMASS_KG = 98.3\n" in text
+    write(tmp_path / "frame.py", text.replace("\nMASS_KG = 98.3\n", '\nMASS_KG = PARAMETERS.get("mass_kg", 98.3)\n'))
+    s = sc.load(scenario_file(tmp_path, 'opensees_script = "frame.py"\nopensees_parameters = {mass_kg = 196.6}'))
+    assert s.structure.opensees_parameters == {"mass_kg": 196.6}
+    m, published = sc.structure_matrices(s), sc.structure_matrices(sc.Scenario())
+    np.testing.assert_array_equal(m.M, 2 * published.M)
+    np.testing.assert_array_equal(m.K, published.K)
+    from fmus.structure import shear_frame_fmu
+
+    want = shear_frame_fmu.matrix_parameters(m)
+    controller = ex.instance_parameters(s)["controller"]
+    assert {k: controller[f"nominal.{k}"] for k in want} == want
+
+
+def bilinear_with(yield_drift_m, tmp_path):
+    """The bilinear Dyke frame given ``yield_drift_m`` two ways: as a parameter of the shipped
+    script, and as a copy of the script with that value as its default (the independent reference)."""
+    text = (DATA / "dyke1996_bilinear.py").read_text(encoding="utf-8")
+    default = "(6.7e-3, 3.8e-3, 2.4e-3)"
+    assert text.count(default) == 1
+    write(tmp_path / "fixed.py", text.replace(default, repr(tuple(yield_drift_m))))
+    changes = dict(simulation={"duration_s": 1.5}, damper={"stories": (1, 3)})
+    base = shipped("opensees_nonlinear", **changes)
+    given = sc.validate(base.replace(structure={"opensees_parameters": {"yield_drift_m": tuple(yield_drift_m)}}))
+    fixed = sc.validate(base.replace(structure={"opensees_script": str(tmp_path / "fixed.py")}))
+    return base, given, fixed
+
+
+def test_the_parameters_reach_the_script_on_the_direct_and_the_fmu_backends(tmp_path):
+    dy = (1.5e-3, 1.2e-3, 0.4e-3)  # below the controlled frame's peak drifts (2.1, 1.9, 0.54 mm): it yields
+    base, given, fixed = bilinear_with(dy, tmp_path)
+    names = ("structure.absolute_acceleration[3]", "structure.drift[1]", "damper_1.force")
+    runs = {}
+    for label, s, backend in (("base", base, "direct"), ("given", given, "direct"), ("fixed", fixed, "direct"),
+                              ("given-fmu", given, "fmu")):
+        if backend == "fmu":
+            with ex.fmu_folder(3) as paths:
+                runs[label] = ex.run_scenario(s, paths)
+        else:
+            runs[label] = ex.run_scenario(s.replace(simulation={"backend": backend}), {})
+    for name in names:  # the parameter is the script's value, on both backends
+        want = np.asarray(runs["fixed"][0][name])
+        np.testing.assert_array_equal(np.asarray(runs["given"][0][name]), want)
+        np.testing.assert_array_equal(np.asarray(runs["given-fmu"][0][name]), want)
+    assert runs["given-fmu"][0].info["backend"] == "fmu"
+    # and it changes the response: the frame yields earlier
+    assert np.max(np.abs(np.asarray(runs["given"][0]["structure.drift[1]"])
+                         - np.asarray(runs["base"][0]["structure.drift[1]"]))) > 1e-4
+    summary = ex.run_summary(given, runs["given"][1])
+    assert summary["yield_drift_m"] == list(dy)  # the script's YIELD_DRIFT_M in the run's metrics
+    np.testing.assert_allclose(summary["peak_ductility"], nc.ductility(runs["given"][1].drift_m, np.array(dy)),
+                               rtol=1e-15)
+
+
 def shipped(name, **changes):
     s = sc.load(name)
     return sc.validate(s.replace(**changes), name) if changes else s
@@ -202,3 +285,60 @@ def test_every_strategy_runs_on_the_asce_frame(tmp_path):
     for c in report["cases"]:
         assert c.result.time[-1] == pytest.approx(1.0, abs=1e-12)
         assert np.all(np.isfinite(c.response.abs_accel_m_per_s2)) and "residual_drift_m" in c.summary
+
+
+def opensees_base(tmp_path, parameters='yield_drift_m = [6.7e-3, 3.8e-3, 2.4e-3]') -> Path:
+    """A short copy of opensees_nonlinear (1.2 s: the record x2's largest drifts are in it) whose
+    [structure.opensees_parameters] give the nominal yield drifts (the script's own defaults)."""
+    text = (Path(cosim.__file__).parent / "data" / "scenarios" / "opensees_nonlinear.toml").read_text(encoding="utf-8")
+    text = text.replace('"../opensees/dyke1996_bilinear.py"', repr(str(DATA / "dyke1996_bilinear.py")))
+    text = text.replace("duration_s = 9.236", "duration_s = 1.2")
+    return write(tmp_path / "base.toml", f"{text}\n[structure.opensees_parameters]\n{parameters}\n")
+
+
+def test_an_ensemble_scatters_the_scripts_parameters_and_its_rows_are_single_runs(tmp_path):
+    from cosim import metrics
+
+    opensees_base(tmp_path)
+    spec = ensemble.load_spec(write(tmp_path / "e.toml", (
+        'samples = 2\nseed = 7\nstrategies = ["uncontrolled", "passive-vmax"]\nscenario = "base.toml"\n'
+        "duration_s = 1.2\n[structure]\ndistribution = \"uniform\"\n[structure.opensees_parameters]\n"
+        'yield_drift_m = 0.5\n[[motion]]\nlabel = "El Centro x2"\nsource = "elcentro"\namplitude_scale = 2.0\n')))
+    assert spec.resolved_backend() == "direct" and spec.opensees_scatter == (("yield_drift_m", 0.5),)
+    nominal = np.array([6.7e-3, 3.8e-3, 2.4e-3])
+    drawn = []
+    for i in range(2):
+        row = ensemble.run_sample(spec, i, {})
+        dy = np.array(row["parameters"]["structure.opensees_parameters.yield_drift_m"])
+        factor = dy[0] / nominal[0]
+        # one factor of the uniform scatter, 1 +- 0.5, on every story's value
+        assert 0.5 < factor < 1.5 and np.allclose(dy / nominal, factor, rtol=1e-15, atol=0)
+        drawn.append(dy)
+        # the row is a single run of a scenario with those parameters and the drawn motion level
+        level = row["parameters"]["motion.amplitude_scale"]
+        single = sc.load(tmp_path / "base.toml")
+        single = sc.validate(single.replace(structure={"opensees_parameters": {"yield_drift_m": tuple(dy)}},
+                                            ground_motion={"amplitude_scale": level}, simulation={"backend": "direct"}))
+        cases = {key: changes for key, _, changes in ex.COMPARE_CASES}
+        for key in ("uncontrolled", "passive-vmax"):
+            _, resp = ex.run_scenario(ex.case_scenario(single, cases[key]), {})
+            want = metrics.summary(resp)
+            for name in ("peak_drift_m", "peak_abs_accel_m_per_s2", "rms_abs_accel_m_per_s2"):
+                np.testing.assert_array_equal(row["results"][key][name], want[name], err_msg=f"{i} {key} {name}")
+    assert not np.array_equal(drawn[0], drawn[1])
+
+
+@pytest.mark.parametrize("scenario, table, expected", [
+    ("base.toml", "post_yield_ratio = 0.1", "opensees_parameters.post_yield_ratio = 0.1: the base scenario "
+     "'base.toml' gives no post_yield_ratio (its [structure.opensees_parameters] has ['yield_drift_m'])"),
+    ("base.toml", "yield_drift_m = 1.5", "opensees_parameters.yield_drift_m = 1.5: must be in [0, 1) for a uniform scatter"),
+    ("default", "yield_drift_m = 0.1", "scatters an OpenSees script's parameters; scenario = 'default' is not an "
+     "OpenSees model"),
+])
+def test_a_bad_opensees_parameter_scatter_is_one_line(tmp_path, scenario, table, expected):
+    opensees_base(tmp_path)
+    path = write(tmp_path / "e.toml", f'samples = 1\nscenario = "{scenario}"\n[structure.opensees_parameters]\n{table}\n')
+    with pytest.raises(ensemble.EnsembleError) as info:
+        ensemble.load_spec(path)
+    text = str(info.value)
+    assert "\n" not in text and text.startswith(f"{path} [structure]: ") and expected in text
