@@ -8,11 +8,13 @@ changes no behaviour leaves every digest the same.
 The CSV holds every recorded signal at full precision (17 significant digits), so equal digests
 mean bit-identical results. The JSON record beside it is left out: it holds the wall time.
 
-``scripts/same_results.json`` is the record of the code before the house was reordered (the
-modules split into packages, one strict-TOML checker, ``cosim.run``, one theta map): 11 shipped
-scenarios x 3 backends, every one identical after it (``check`` prints ``33 of 33 runs
-identical``). Digests are of this machine's floating point (BLAS kernels, compiler): record and
-check on one machine. ``MR_COSIM`` names another command to run (e.g. an older checkout's),
+``scripts/same_results.json`` is the record of the code after the house was reordered (the
+modules split into packages and folders, one strict-TOML checker, ``cosim.run``, one theta map;
+each step was checked against the record of the code before it: every run identical) and after
+the 20-floor building's speed work, which moved some results in their last bits on purpose
+(the structure's accelerations through a product of fewer rows): 14 shipped scenarios x 3
+backends (the OpenSees ones refused on the compiled backend, their refusal recorded). Digests
+are of this machine's floating point (BLAS kernels, compiler): record and check on one machine. ``MR_COSIM`` names another command to run (e.g. an older checkout's),
 ``MR_COSIM_SCENARIOS`` another folder of scenarios.
 """
 from __future__ import annotations
@@ -67,7 +69,8 @@ def digests(exe: str) -> dict:
                                       "--format", "csv"], capture_output=True, text=True, cwd=tmp)
                 key = f"{path.stem}/{backend}"
                 if run.returncode:
-                    found[key] = "error: " + (run.stderr.strip().splitlines() or ["?"])[-1]
+                    # a refusal names the scenario's file: its temporary folder is not part of the answer
+                    found[key] = "error: " + (run.stderr.strip().splitlines() or ["?"])[-1].replace(tmp, "<tmp>")
                 else:
                     (csv,) = out.glob("*.csv")
                     found[key] = hashlib.sha256(csv.read_bytes()).hexdigest()
