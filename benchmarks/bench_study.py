@@ -38,10 +38,10 @@ import numpy as np
 
 def _time_batch(spec, label, phase, points) -> tuple:
     """(CPU seconds, wall seconds) of one batch through the study's evaluator, in-process."""
-    from cosim.studies import tune
+    from cosim.studies.tune import evaluations
 
     with tempfile.TemporaryDirectory() as tmp, open(Path(tmp) / "rows.jsonl", "a", encoding="utf-8") as fh:
-        ev = tune._Evaluator(spec, fh, {})
+        ev = evaluations.Evaluator(spec, fh, {})
         c0, t0 = time.process_time(), time.perf_counter()
         ev.run(label, phase, points)
         return time.process_time() - c0, time.perf_counter() - t0
