@@ -642,7 +642,7 @@ long mrc_run_batch(mrc_run *runs, long count) {
 }
 
 /* ---------------------------------------------------------------------------------------- */
-/* one damper over a sampled record (cosim/identify.py)                                      */
+/* one damper over a sampled record (cosim/identification)                                   */
 /* ---------------------------------------------------------------------------------------- */
 long mrc_damper_series(int model, const double *p, double vmax, double zbound, int linear_hold, long n,
                        const double *dt, const double *x, const double *xd, const double *v, double *f,

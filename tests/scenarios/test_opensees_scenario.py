@@ -271,7 +271,7 @@ def test_the_ssp_carries_the_script_and_libcosim_runs_it_as_our_jacobi_master(tm
         ours, _ = ex.run_scenario(s, paths)
     for name in names:
         a, b = np.asarray(theirs[name]), np.asarray(ours[name])[1:len(theirs[name]) + 1]
-        # libcosim's integer-nanosecond clock differs from k h in the last bits (cosim/ssp.py)
+        # libcosim's integer-nanosecond clock differs from k h in the last bits (cosim/builds/ssp.py)
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * np.max(np.abs(b)))
 
 
